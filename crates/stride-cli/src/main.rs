@@ -1,1 +1,46 @@
-fn main() {}
+//! The `stride` binary: parses arguments, dispatches each command to one library call, and sets
+//! the exit code in one place.
+
+mod env_cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// stride: LLM-designed rewards for humanoid locomotion, trained with PPO on MuJoCo.
+#[derive(Debug, Parser)]
+#[command(name = "stride", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Inspect and benchmark the simulation environment.
+    Env {
+        #[command(subcommand)]
+        command: env_cmd::EnvCommand,
+    },
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("STRIDE_LOG")
+                .unwrap_or_else(|_| "warn".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Env { command } => env_cmd::run(command),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

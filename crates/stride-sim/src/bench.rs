@@ -110,7 +110,7 @@ pub fn run_bench(model: Arc<SimModel>, cfg: &BenchConfig) -> Result<BenchResult,
 
 /// The baseline: `MjData`s stepped with random PD targets and nothing else, except putting a robot
 /// back on its feet when it has fallen or its episode is over (so both loops simulate the same mix
-/// of standing, stumbling and fresh starts).
+/// of standing, stumbling and fresh starts). No state, observation, contact or noise-free reset work.
 struct BareLoop {
     model: Arc<SimModel>,
     datas: Vec<(MjData<Arc<MjModel>>, Pcg64)>,
@@ -164,7 +164,15 @@ impl BareLoop {
             for _ in 0..m.sim.substeps {
                 d.step();
             }
-            if d.qpos()[2] < m.spec.config.fall_height || d.time() >= m.sim.episode_length {
+            // The environment's own fall test (height above terrain, tilt) and time-out, so both
+            // loops reset equally often.
+            let q = d.qpos();
+            let height = q[2] - m.terrain.height(q[0], q[1]);
+            let up_z = 1.0 - 2.0 * (q[4] * q[4] + q[5] * q[5]);
+            if height < m.spec.config.fall_height
+                || up_z < m.sim.termination.max_tilt.cos()
+                || d.time() >= m.sim.episode_length
+            {
                 reset_bare(m, d);
             }
         };

@@ -57,8 +57,11 @@ pub fn build_mjcf(spec: &RobotSpec, terrain: &Terrain, sim: &SimConfig) -> Strin
             terrain.config.width() / 2.0,
             span
         );
-        for h in &terrain.heights {
-            let _ = write!(x, "{} ", (h - lo) / span);
+        // MJCF `elevation` lists rows like an image, top (+y) row first; our rows start at −y.
+        for row in terrain.heights.chunks(terrain.ncol).rev() {
+            for h in row {
+                let _ = write!(x, "{} ", (h - lo) / span);
+            }
         }
         let _ = writeln!(x, "\"/>");
     }

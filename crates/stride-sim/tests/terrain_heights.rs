@@ -1,0 +1,142 @@
+//! The heightfield MuJoCo collides with has the generator's heights, and the host-side height
+//! query (used for base and foot heights) agrees with MuJoCo between the grid vertices too.
+
+use mujoco_rs::prelude::*;
+use rand::{Rng, SeedableRng};
+use stride_robot::RobotSpec;
+use stride_sim::{SimConfig, SimModel, Terrain, TerrainConfig, TerrainKind};
+
+fn model(kind: TerrainKind, seed: u64) -> std::sync::Arc<SimModel> {
+    let mut sim = SimConfig::default();
+    sim.terrain.kind = kind;
+    sim.terrain.seed = seed;
+    sim.terrain.length = 12.0;
+    SimModel::new(RobotSpec::humanoid16(), sim).unwrap()
+}
+
+/// Height of the first thing a ray straight down from 5 m hits at (x, y), robot excluded.
+fn ray_height(data: &mut MjData<std::sync::Arc<MjModel>>, ground: usize, x: f64, y: f64) -> f64 {
+    let mut group = [0u8; 6];
+    group[0] = 1;
+    let (geom, dist) = data.ray(
+        &[x, y, 5.0],
+        &[0.0, 0.0, -1.0],
+        Some(&group),
+        true,
+        None,
+        None,
+    );
+    assert_eq!(geom, Some(ground), "ray at ({x}, {y}) hit {geom:?}");
+    5.0 - dist
+}
+
+#[test]
+fn heightfield_heights_equal_the_generator() {
+    for kind in [TerrainKind::Wave, TerrainKind::RandomUniform] {
+        let m = model(kind, 3);
+        let t = &m.terrain;
+        let (lo, hi) = t.height_bounds();
+        assert!(hi - lo > 0.02, "{kind}: terrain is not rough: {lo}..{hi}");
+        let mut data = MjData::new(m.mujoco_arc());
+        // Move the robot out of the way of the rays.
+        data.qpos_mut()[2] = 50.0;
+        data.forward();
+        let ground = m
+            .mujoco()
+            .name_to_id(MjtObjBase::mjOBJ_GEOM, "ground")
+            .unwrap();
+        let tol = 1e-5 + (hi - lo) * 1e-6; // MuJoCo stores elevations as f32
+        for r in (0..t.nrow).step_by(7) {
+            for c in (1..t.ncol - 1).step_by(5) {
+                let (x, y) = t.vertex(c, r);
+                let want = t.heights[r * t.ncol + c];
+                let got = ray_height(&mut data, ground, x, y);
+                assert!(
+                    (got - want).abs() < tol,
+                    "{kind} vertex ({c},{r}) at ({x:.2},{y:.2}): MuJoCo {got}, generator {want}"
+                );
+            }
+        }
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        for _ in 0..500 {
+            let x = rng.random_range(-5.9..5.9);
+            let y = rng.random_range(-9.9..9.9);
+            let got = ray_height(&mut data, ground, x, y);
+            let want = t.height(x, y);
+            assert!(
+                (got - want).abs() < tol,
+                "{kind} at ({x:.3},{y:.3}): MuJoCo {got}, Terrain::height {want}"
+            );
+        }
+    }
+}
+
+#[test]
+fn terrain_is_a_function_of_its_seed_and_levels_rise_in_difficulty() {
+    let mut cfg = TerrainConfig {
+        kind: TerrainKind::RandomUniform,
+        length: 10.0,
+        ..TerrainConfig::default()
+    };
+    let a = Terrain::generate(&cfg);
+    assert_eq!(a, Terrain::generate(&cfg), "same seed, same terrain");
+    cfg.seed = 1;
+    assert_ne!(
+        a.heights,
+        Terrain::generate(&cfg).heights,
+        "another seed, another terrain"
+    );
+    for kind in [TerrainKind::Wave, TerrainKind::RandomUniform] {
+        let t = Terrain::generate(&TerrainConfig {
+            kind,
+            length: 10.0,
+            ..TerrainConfig::default()
+        });
+        let roughness = |level: u32| {
+            let y = t.lane_center(level);
+            (0..200)
+                .map(|i| t.height(-2.0 + i as f64 * 0.03, y).abs())
+                .fold(0.0, f64::max)
+        };
+        let r: Vec<f64> = (0..t.config.levels).map(roughness).collect();
+        assert!(
+            r.windows(2).all(|w| w[1] > w[0]),
+            "{kind}: roughness by level {r:?}"
+        );
+        // The spawn pad is level.
+        let (sx, sy) = t.spawn_point(4);
+        assert!(t.height(sx, sy).abs() < 1e-12);
+    }
+    // Random-uniform heights stay within the range, and on the hardest lane past the run-up
+    // (difficulty 1, no blending) they are multiples of the step.
+    let t = Terrain::generate(&TerrainConfig {
+        kind: TerrainKind::RandomUniform,
+        length: 10.0,
+        ..TerrainConfig::default()
+    });
+    let ru = &t.config.random_uniform;
+    let mut checked = 0;
+    for r in 0..t.nrow {
+        for c in 0..t.ncol {
+            let (x, y) = t.vertex(c, r);
+            let h = t.heights[r * t.ncol + c];
+            assert!(h.abs() <= ru.height_range + 1e-12);
+            if t.level_at(y) == t.config.levels - 1 && x > t.x_min() + t.config.spawn_pad + 1.0 {
+                let q = h / ru.step;
+                assert!(
+                    (q - q.round()).abs() < 1e-9,
+                    "height {h} is not a multiple of {}",
+                    ru.step
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 1000);
+    assert!(
+        Terrain::generate(&TerrainConfig::default())
+            .heights
+            .is_empty(),
+        "flat terrain is a plane"
+    );
+}
