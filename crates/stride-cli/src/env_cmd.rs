@@ -34,9 +34,9 @@ pub struct ModelArgs {
 pub struct InfoArgs {
     #[command(flatten)]
     model: ModelArgs,
-    /// Terrain: flat, wave or random-uniform.
-    #[arg(long, default_value = "flat")]
-    terrain: String,
+    /// Terrain: flat, wave or random-uniform [default: the sim config's, else flat].
+    #[arg(long)]
+    terrain: Option<String>,
     /// Print the generated MuJoCo MJCF instead.
     #[arg(long)]
     mjcf: bool,
@@ -50,9 +50,9 @@ pub struct InfoArgs {
 pub struct BenchArgs {
     #[command(flatten)]
     model: ModelArgs,
-    /// Terrain: flat, wave, random-uniform, or all.
-    #[arg(long, default_value = "flat")]
-    terrain: String,
+    /// Terrain: flat, wave, random-uniform, or all [default: the sim config's, else flat].
+    #[arg(long)]
+    terrain: Option<String>,
     /// Number of environments.
     #[arg(long, default_value_t = 64)]
     envs: usize,
@@ -80,7 +80,7 @@ pub fn run(cmd: EnvCommand) -> Result<()> {
     }
 }
 
-fn load_model(args: &ModelArgs, terrain: TerrainKind) -> Result<std::sync::Arc<SimModel>> {
+fn load_model(args: &ModelArgs, terrain: Option<TerrainKind>) -> Result<std::sync::Arc<SimModel>> {
     let spec = match &args.robot {
         Some(dir) => RobotSpec::load(dir)?,
         None => RobotSpec::humanoid16(),
@@ -94,12 +94,18 @@ fn load_model(args: &ModelArgs, terrain: TerrainKind) -> Result<std::sync::Arc<S
         }
         None => SimConfig::default(),
     };
-    sim.terrain.kind = terrain;
+    if let Some(kind) = terrain {
+        sim.terrain.kind = kind;
+    }
     Ok(SimModel::new(spec, sim)?)
 }
 
 fn info(a: InfoArgs) -> Result<()> {
-    let kind: TerrainKind = a.terrain.parse()?;
+    let kind = a
+        .terrain
+        .as_deref()
+        .map(str::parse::<TerrainKind>)
+        .transpose()?;
     let model = load_model(&a.model, kind)?;
     if a.mjcf {
         print!("{}", model.mjcf);
@@ -180,10 +186,10 @@ fn info(a: InfoArgs) -> Result<()> {
 }
 
 fn bench(a: BenchArgs) -> Result<()> {
-    let kinds: Vec<TerrainKind> = if a.terrain == "all" {
-        TerrainKind::ALL.to_vec()
-    } else {
-        vec![a.terrain.parse()?]
+    let kinds: Vec<Option<TerrainKind>> = match a.terrain.as_deref() {
+        Some("all") => TerrainKind::ALL.into_iter().map(Some).collect(),
+        Some(name) => vec![Some(name.parse()?)],
+        None => vec![None],
     };
     if !(a.seconds.is_finite() && a.seconds > 0.0) {
         anyhow::bail!("--seconds: {} must be a positive number", a.seconds);

@@ -194,6 +194,9 @@ impl Env {
         for _ in 0..m.sim.substeps {
             self.data.step();
         }
+        // mj_step leaves body poses at the start of its last step; refresh them for the new qpos so
+        // foot positions and recordings match base_pos. Contacts stay those of the last step.
+        self.data.kinematics();
         self.steps += 1;
         let diverged = !self.update_state(false);
         let fallen = diverged
@@ -297,9 +300,14 @@ impl Env {
         for f in 0..nf {
             let g = m.idx.foot_geom[f];
             let p = d.geom_xpos()[g];
+            // Mean velocity over the control step: consistent with foot_pos and cheaper than
+            // MuJoCo's velocity pass.
+            s.foot_vel[f] = if at_reset {
+                [0.0; 3]
+            } else {
+                std::array::from_fn(|k| (p[k] - s.foot_pos[f][k]) / dt)
+            };
             s.foot_pos[f] = p;
-            let v = d.object_velocity(MjtObjBase::mjOBJ_GEOM, g, false);
-            s.foot_vel[f] = [v[3], v[4], v[5]];
             s.foot_height[f] = p[2] - m.terrain.height(p[0], p[1]) - m.idx.sole_offset[f];
             s.foot_force[f] = force[f];
             let was = s.foot_contact[f];

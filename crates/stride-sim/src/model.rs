@@ -153,9 +153,7 @@ fn resolve(mj: &MjModel, spec: &RobotSpec) -> Result<Indices, SimError> {
         if adr < 0 || num == 0 {
             return Err(missing("collision geom on foot", name));
         }
-        for g in adr as usize..(adr + num) as usize {
-            geom_foot[g] = f as i8;
-        }
+        geom_foot[adr as usize..(adr + num) as usize].fill(f as i8);
         foot_geom.push(adr as usize);
     }
     body_id(&spec.config.base_link)?;

@@ -73,7 +73,7 @@ pub struct State {
     pub foot_force: [[f64; 3]; MAX_FEET],
     /// Position of each foot's centre in the world frame [m].
     pub foot_pos: [[f64; 3]; MAX_FEET],
-    /// Velocity of each foot's centre in the world frame [m/s].
+    /// Velocity of each foot's centre in the world frame, averaged over the last control step [m/s].
     pub foot_vel: [[f64; 3]; MAX_FEET],
     /// Height of each sole above the terrain directly below it [m]; about 0 when standing flat.
     pub foot_height: [f64; MAX_FEET],

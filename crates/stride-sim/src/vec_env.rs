@@ -13,6 +13,15 @@ use crate::error::SimError;
 use crate::model::SimModel;
 use crate::state::State;
 
+/// One environment's share of a parallel step: (env, actions), (observation, outcome), (finished, extra).
+type WorkItem<'a, E> = (
+    (
+        (&'a mut Env, &'a [f32]),
+        (&'a mut [f32], &'a mut StepOutcome),
+    ),
+    (&'a mut Option<EpisodeSummary>, &'a mut E),
+);
+
 /// A batch of environments sharing one model.
 pub struct VecEnv {
     model: Arc<SimModel>,
@@ -162,10 +171,7 @@ impl VecEnv {
                 reason: format!("needs {n} slots, got {}", extras.len()),
             });
         }
-        let work = |(((env, a), (obs, out)), (fin, extra)): (
-            ((&mut Env, &[f32]), (&mut [f32], &mut StepOutcome)),
-            (&mut Option<EpisodeSummary>, &mut E),
-        )| {
+        let work = |(((env, a), (obs, out)), (fin, extra)): WorkItem<'_, E>| {
             let o = env.step(a);
             on_state(env.state(), &o, extra);
             *out = o;
