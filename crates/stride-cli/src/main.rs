@@ -2,6 +2,7 @@
 //! the exit code in one place.
 
 mod env_cmd;
+mod train_cmd;
 
 use std::process::ExitCode;
 
@@ -22,6 +23,21 @@ enum Command {
         #[command(subcommand)]
         command: env_cmd::EnvCommand,
     },
+    /// Train a policy with PPO on a reward.
+    Train(train_cmd::TrainArgs),
+    /// Evaluate a trained policy: speed, success, falls.
+    Eval(train_cmd::EvalArgs),
+    /// Micro-benchmarks.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum BenchCommand {
+    /// Median time of one PPO minibatch update (compare with bench/ppo_update_torch.py).
+    Update(train_cmd::UpdateBenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -35,6 +51,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Env { command } => env_cmd::run(command),
+        Command::Train(a) => train_cmd::train(a),
+        Command::Eval(a) => train_cmd::eval(a),
+        Command::Bench {
+            command: BenchCommand::Update(a),
+        } => train_cmd::bench_update(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

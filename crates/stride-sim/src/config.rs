@@ -11,13 +11,14 @@ use crate::terrain::TerrainConfig;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
-    /// Physics time step \[s\]. Default 0.005 (200 Hz): stable for this robot with `implicitfast`
-    /// and the Newton solver at the default PD gains; 0.01 made the feet jitter on heightfields.
+    /// Physics time step \[s\]. Default 0.005 (200 Hz), legged_gym's rate: with `implicitfast`
+    /// (which integrates the PD damping implicitly) and the Newton solver it was stable on all three
+    /// terrains at the default gains (shared/research/physics.md); larger steps are not validated.
     pub physics_dt: f64,
     /// Physics steps per control step. Default 4, so the policy acts at 50 Hz, as in legged_gym.
     pub substeps: u32,
-    /// Newton solver iterations per physics step. Default 10 (MuJoCo's default is 100; the solve
-    /// converges in 2–4 for this robot, so the cap only bounds the worst case).
+    /// Newton solver iterations per physics step. Default 10 (MuJoCo's is 100): physics.md measured
+    /// the same cost and stability with 4 on this robot, so 10 only bounds the worst case.
     pub solver_iterations: u32,
     /// Episode length before a time-out \[s\]. Default 20.
     pub episode_length: f64,

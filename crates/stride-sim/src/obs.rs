@@ -10,7 +10,7 @@
 //! | 6..9 | base linear velocity (body frame) | 2.0 |
 //! | 9..9+n | joint position − default | 1 |
 //! | 9+n..9+2n | joint velocity | 0.05 |
-//! | 9+2n..9+3n | last action | 1 |
+//! | 9+2n..9+3n | the action applied in the step just taken | 1 |
 //! | 9+3n..12+3n | command (vx, vy, yaw rate) | 2, 2, 0.25 |
 //! | 12+3n..14+3n | gait clock sin(2π·phase), cos(2π·phase) | 1 |
 
@@ -42,7 +42,7 @@ pub fn write_observation(s: &State, out: &mut [f32]) {
     s.base_lin_vel.iter().for_each(|&v| put(v * LIN_VEL_SCALE));
     (0..n).for_each(|i| put(s.joint_pos[i] - s.default_joint_pos[i]));
     (0..n).for_each(|i| put(s.joint_vel[i] * JOINT_VEL_SCALE));
-    (0..n).for_each(|i| put(s.last_action[i]));
+    (0..n).for_each(|i| put(s.action[i]));
     put(s.command[0] * LIN_VEL_SCALE);
     put(s.command[1] * LIN_VEL_SCALE);
     put(s.command[2] * ANG_VEL_SCALE);

@@ -1,0 +1,143 @@
+//! `stride train` and `stride eval` end to end on a tiny budget, and their input errors.
+
+use std::process::{Command, Output};
+
+fn stride(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(args)
+        .output()
+        .expect("run stride")
+}
+
+fn fails_with(args: &[&str], needle: &str) {
+    let out = stride(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{args:?} should exit 2, stderr: {err}"
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: `{err}` should mention `{needle}`"
+    );
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
+
+#[test]
+fn train_then_eval_a_tiny_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("train.toml");
+    std::fs::write(
+        &cfg,
+        "[ppo]\nnum_envs = 8\nnum_steps = 8\nactor_hidden = [16]\ncritic_hidden = [16]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    let o = stride(&[
+        "train",
+        "--reward",
+        "sparse",
+        "--steps",
+        "192",
+        "--seed",
+        "3",
+        "--quiet",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let metrics = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
+    assert_eq!(
+        metrics.lines().count(),
+        3,
+        "192 steps = 3 iterations of 8 × 8"
+    );
+    let first: serde_json::Value = serde_json::from_str(metrics.lines().next().unwrap()).unwrap();
+    for k in [
+        "reward_terms",
+        "reward",
+        "mean_episode_length_s",
+        "mean_speed",
+        "success_rate",
+        "fps",
+        "policy_loss",
+        "value_loss",
+        "kl",
+        "learning_rate",
+    ] {
+        assert!(first.get(k).is_some(), "metrics.jsonl lacks `{k}`: {first}");
+    }
+    assert!(first["reward_terms"]["progress"].is_number());
+    let tb: Vec<_> = std::fs::read_dir(out.join("tb")).unwrap().collect();
+    assert_eq!(tb.len(), 1, "one TensorBoard event file");
+    let rec = dir.path().join("rollout.json");
+    let o = stride(&[
+        "eval",
+        "--policy",
+        out.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--seconds",
+        "0.5",
+        "--json",
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "mean_speed",
+        "success_rate",
+        "fall_rate",
+        "mean_episode_length_s",
+    ] {
+        assert!(v[k].is_number(), "eval JSON lacks `{k}`: {v}");
+    }
+    assert_eq!(v["episodes"], 2);
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(rec).unwrap()).unwrap();
+    assert!(r["frames"].as_array().unwrap().len() >= 25);
+}
+
+#[test]
+fn bad_training_input_is_one_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = out.to_str().unwrap();
+    fails_with(
+        &["train", "--reward", "fast", "--out", o],
+        "unknown reward `fast`",
+    );
+    fails_with(&["train", "--reward", "mine.rs", "--out", o], "mine.rs");
+    fails_with(
+        &["train", "--terrain", "lava", "--out", o],
+        "unknown terrain `lava`",
+    );
+    fails_with(
+        &["train", "--target-speed", "inf", "--out", o],
+        "--target-speed",
+    );
+    let cfg = dir.path().join("t.toml");
+    std::fs::write(&cfg, "[ppo]\nlearning_rate = nan\n").unwrap();
+    fails_with(
+        &["train", "--config", cfg.to_str().unwrap(), "--out", o],
+        "ppo.learning_rate",
+    );
+    std::fs::write(&cfg, "[ppo]\ngamma = 1.5\n").unwrap();
+    fails_with(
+        &["train", "--config", cfg.to_str().unwrap(), "--out", o],
+        "ppo.gamma",
+    );
+    std::fs::write(&cfg, "[ppo]\nlearning_rat = 0.1\n").unwrap();
+    fails_with(
+        &["train", "--config", cfg.to_str().unwrap(), "--out", o],
+        "learning_rat",
+    );
+    fails_with(&["eval", "--policy", "/no/such/dir"], "/no/such/dir");
+    fails_with(
+        &["eval", "--policy", dir.path().to_str().unwrap()],
+        "policy.json: cannot read",
+    );
+}

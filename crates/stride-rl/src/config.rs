@@ -1,0 +1,224 @@
+//! PPO and training settings. Names follow CleanRL; defaults are rsl_rl's, except where the
+//! walking study on this machine (shared/research/walking.md) measured better values — each such
+//! field says so.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::RlError;
+
+/// How the learning rate changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LrSchedule {
+    /// rsl_rl: divide by 1.5 when KL > 2·desired_kl, multiply by 1.5 when KL < desired_kl/2.
+    Adaptive,
+    /// Constant.
+    Fixed,
+}
+
+/// PPO hyper-parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    /// Parallel environments. Default 128 (walking.md: more updates per minute than 256).
+    pub num_envs: usize,
+    /// Steps per environment per iteration. Default 24.
+    pub num_steps: usize,
+    /// Initial learning rate. Default 5e-4 (walking.md; rsl_rl 1e-3).
+    pub learning_rate: f32,
+    /// Learning-rate schedule. Default fixed: on this humanoid with 128 × 24 samples per iteration
+    /// the adaptive rule's per-minibatch KL stayed near 0.02 even at lr 1e-4, pinning the rate at its
+    /// floor; a fixed 5e-4 reached standing in half the steps (README, "Training"; walking.md saw the
+    /// same). rsl_rl's default is adaptive.
+    pub schedule: LrSchedule,
+    /// Target KL of the adaptive schedule. Default 0.01.
+    pub desired_kl: f32,
+    /// Lower bound of the adaptive learning rate. Default 1e-4 (rsl_rl 1e-5, which walking.md saw the
+    /// schedule collapse to with small batches).
+    pub lr_min: f32,
+    /// Upper bound of the adaptive learning rate. Default 1e-2.
+    pub lr_max: f32,
+    /// Discount γ. Default 0.99.
+    pub gamma: f32,
+    /// GAE λ. Default 0.95.
+    pub gae_lambda: f32,
+    /// Epochs over each rollout. Default 5.
+    pub update_epochs: usize,
+    /// Minibatches per epoch. Default 4.
+    pub num_minibatches: usize,
+    /// Surrogate (and value) clip ε. Default 0.2.
+    pub clip_coef: f32,
+    /// Clip the value loss. Default true.
+    pub clip_vloss: bool,
+    /// Value loss coefficient. Default 1.0.
+    pub vf_coef: f32,
+    /// Entropy coefficient. Default 0.002 (walking.md: 0.01 made the noise grow and speed collapse).
+    pub ent_coef: f32,
+    /// Global gradient-norm clip. Default 1.0.
+    pub max_grad_norm: f32,
+    /// Normalise advantages. Default true.
+    pub norm_adv: bool,
+    /// Normalise per minibatch (CleanRL) instead of over the whole rollout (rsl_rl). Default false.
+    pub norm_adv_per_minibatch: bool,
+    /// Initial action standard deviation. Default 0.3: with 0.5 (walking.md) the stiff PD of this
+    /// humanoid turned the exploration noise into falls within 1.5 s and learning to stand took
+    /// twice as long; rsl_rl uses 1.0.
+    pub init_noise_std: f32,
+    /// Actor hidden layers. Default [256, 128].
+    pub actor_hidden: Vec<usize>,
+    /// Critic hidden layers. Default [256, 128].
+    pub critic_hidden: Vec<usize>,
+    /// Normalised observations are clipped to ±this. Default 10.
+    pub obs_clip: f32,
+    /// Actions are clipped to ±this when sent to the environment (stored unclipped). Default 10.
+    pub clip_actions: f32,
+    /// Adam ε. Default 1e-8 (PyTorch, rsl_rl).
+    pub adam_eps: f32,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            num_envs: 128,
+            num_steps: 24,
+            learning_rate: 5e-4,
+            schedule: LrSchedule::Fixed,
+            desired_kl: 0.01,
+            lr_min: 1e-4,
+            lr_max: 1e-2,
+            gamma: 0.99,
+            gae_lambda: 0.95,
+            update_epochs: 5,
+            num_minibatches: 4,
+            clip_coef: 0.2,
+            clip_vloss: true,
+            vf_coef: 1.0,
+            ent_coef: 0.002,
+            max_grad_norm: 1.0,
+            norm_adv: true,
+            norm_adv_per_minibatch: false,
+            init_noise_std: 0.3,
+            actor_hidden: vec![256, 128],
+            critic_hidden: vec![256, 128],
+            obs_clip: 10.0,
+            clip_actions: 10.0,
+            adam_eps: 1e-8,
+        }
+    }
+}
+
+fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), RlError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        Err(RlError::Config {
+            field: field.into(),
+            reason: format!("{v} is outside [{lo}, {hi}]"),
+        })
+    }
+}
+
+impl PpoConfig {
+    /// Samples per iteration.
+    pub fn batch_size(&self) -> usize {
+        self.num_envs * self.num_steps
+    }
+
+    /// Samples per minibatch.
+    pub fn minibatch_size(&self) -> usize {
+        self.batch_size() / self.num_minibatches
+    }
+
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), RlError> {
+        check("ppo.num_envs", self.num_envs as f64, 1.0, 65536.0)?;
+        check("ppo.num_steps", self.num_steps as f64, 1.0, 10000.0)?;
+        check("ppo.learning_rate", self.learning_rate as f64, 1e-8, 1.0)?;
+        check("ppo.desired_kl", self.desired_kl as f64, 1e-6, 10.0)?;
+        check("ppo.lr_min", self.lr_min as f64, 1e-9, self.lr_max as f64)?;
+        check("ppo.lr_max", self.lr_max as f64, self.lr_min as f64, 1.0)?;
+        check("ppo.gamma", self.gamma as f64, 0.0, 1.0)?;
+        check("ppo.gae_lambda", self.gae_lambda as f64, 0.0, 1.0)?;
+        check("ppo.update_epochs", self.update_epochs as f64, 1.0, 1000.0)?;
+        check(
+            "ppo.num_minibatches",
+            self.num_minibatches as f64,
+            1.0,
+            self.batch_size() as f64,
+        )?;
+        check("ppo.clip_coef", self.clip_coef as f64, 1e-6, 10.0)?;
+        check("ppo.vf_coef", self.vf_coef as f64, 0.0, 100.0)?;
+        check("ppo.ent_coef", self.ent_coef as f64, 0.0, 10.0)?;
+        check("ppo.max_grad_norm", self.max_grad_norm as f64, 1e-6, 1e6)?;
+        check(
+            "ppo.init_noise_std",
+            self.init_noise_std as f64,
+            1e-4,
+            100.0,
+        )?;
+        check("ppo.obs_clip", self.obs_clip as f64, 1e-3, 1e6)?;
+        check("ppo.clip_actions", self.clip_actions as f64, 1e-3, 1e6)?;
+        check("ppo.adam_eps", self.adam_eps as f64, 1e-12, 1.0)?;
+        for (f, h) in [
+            ("ppo.actor_hidden", &self.actor_hidden),
+            ("ppo.critic_hidden", &self.critic_hidden),
+        ] {
+            if h.is_empty() || h.iter().any(|&n| n == 0 || n > 8192) {
+                return Err(RlError::Config {
+                    field: f.into(),
+                    reason: format!("{h:?}: needs 1+ layers of 1..8192 units"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A training run's budget and bookkeeping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// PPO settings.
+    pub ppo: PpoConfig,
+    /// Stop after this many environment steps. Default 20 M.
+    pub total_steps: u64,
+    /// Also stop after this many minutes of wall time (the way search candidates are budgeted).
+    pub max_minutes: Option<f64>,
+    /// Seed of environments, initialisation and sampling. Default 0.
+    pub seed: u64,
+    /// Threads for environments and gradients. Default 2.
+    pub threads: usize,
+    /// Forward speed an episode must average to count as a success \[m/s\]. Default 1.0.
+    pub target_speed: f64,
+    /// Save a checkpoint every this many iterations (and at the end). Default 50.
+    pub checkpoint_every: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            ppo: PpoConfig::default(),
+            total_steps: 20_000_000,
+            max_minutes: None,
+            seed: 0,
+            threads: 2,
+            target_speed: 1.0,
+            checkpoint_every: 50,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), RlError> {
+        self.ppo.validate()?;
+        check("total_steps", self.total_steps as f64, 1.0, 1e13)?;
+        if let Some(m) = self.max_minutes {
+            check("max_minutes", m, 1e-4, 1e6)?;
+        }
+        check("threads", self.threads as f64, 1.0, 1024.0)?;
+        check("target_speed", self.target_speed, 0.0, 100.0)?;
+        check("checkpoint_every", self.checkpoint_every as f64, 1.0, 1e9)?;
+        Ok(())
+    }
+}

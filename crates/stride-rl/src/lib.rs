@@ -1,0 +1,52 @@
+//! PPO for stride, written to be read: a hand-written MLP with backprop and Adam (fast on CPU at
+//! these sizes, see shared/research/nn.md), a Gaussian actor with state-independent log-std and a
+//! separate critic, a running observation normaliser, GAE with time-out bootstrapping, the clipped
+//! surrogate with value clipping, entropy bonus, global gradient clipping and a KL-adaptive learning
+//! rate — every hyper-parameter in [`PpoConfig`] with rsl_rl-like defaults.
+//!
+//! ```no_run
+//! use stride_rl::{train, TrainConfig, TrainObserver, TrainSetup, IterationMetrics};
+//! struct Print;
+//! impl TrainObserver for Print {
+//!     fn on_iteration(&mut self, m: &IterationMetrics) -> Result<(), String> {
+//!         println!("{} {:.3}", m.iteration, m.fitness.mean_speed);
+//!         Ok(())
+//!     }
+//! }
+//! let setup = TrainSetup {
+//!     spec: stride_robot::RobotSpec::humanoid16(),
+//!     robot_dir: None,
+//!     sim: stride_sim::SimConfig::default(),
+//!     train: TrainConfig { total_steps: 100_000, ..TrainConfig::default() },
+//!     out: "runs/demo".into(),
+//! };
+//! train(&setup, &stride_reward::HUMAN, &mut Print).unwrap();
+//! ```
+#![warn(missing_docs)]
+
+pub mod activation;
+mod adam;
+pub mod bench;
+mod checkpoint;
+mod config;
+mod error;
+mod eval;
+pub mod fitness;
+mod gae;
+pub mod loss;
+pub mod mlp;
+mod normalizer;
+mod policy;
+mod ppo;
+mod train;
+
+pub use adam::{Adam, clip_grad_norm};
+pub use checkpoint::{Checkpoint, POLICY_FILE};
+pub use config::{LrSchedule, PpoConfig, TrainConfig};
+pub use error::RlError;
+pub use eval::{EvalConfig, EvalResult, evaluate};
+pub use gae::compute_gae;
+pub use normalizer::Normalizer;
+pub use policy::{ActorCritic, CpuPolicy, PolicyNet};
+pub use ppo::{Ppo, RolloutBuffer, UpdateStats};
+pub use train::{IterationMetrics, TrainObserver, TrainSetup, TrainSummary, train};
