@@ -223,19 +223,35 @@ pub fn train(a: TrainArgs) -> Result<()> {
         train,
         out: a.out.clone(),
     };
+    let cpu0 = process_cpu_seconds();
     let summary = stride_rl::train(&setup, reward.as_ref(), &mut out)?;
+    let cores_busy = (process_cpu_seconds() - cpu0) / summary.elapsed_s.max(1e-9);
     if let Some(b) = &out.bar {
         b.finish();
     }
     println!(
-        "trained {} iterations, {} env steps in {:.1} s ({:.0} steps/s); policy: {}",
+        "trained {} iterations, {} env steps in {:.1} s ({:.0} steps/s, {:.2} cores busy on average); policy: {}",
         summary.iterations,
         summary.env_steps,
         summary.elapsed_s,
         summary.env_steps as f64 / summary.elapsed_s,
+        cores_busy,
         summary.policy.display()
     );
     Ok(())
+}
+
+/// CPU time (user + system) this process has used [s], from /proc/self/stat (Linux; 0 elsewhere).
+fn process_cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15, in
+    // clock ticks of 1/100 s (USER_HZ on Linux).
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
 }
 
 pub fn eval(a: EvalArgs) -> Result<()> {

@@ -24,14 +24,48 @@ pub fn fast_exp(x: f32) -> f32 {
 
 /// ELU in place: x for x > 0, exp(x) − 1 otherwise.
 pub fn elu_inplace(v: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+        return unsafe { elu_avx2(v) };
+    }
+    elu_body(v)
+}
+
+/// Multiplies `grad` by ELU'(x) written in terms of the output y: 1 for y > 0, y + 1 otherwise.
+pub fn elu_backward_inplace(y: &[f32], grad: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+        return unsafe { elu_backward_avx2(y, grad) };
+    }
+    elu_backward_body(y, grad)
+}
+
+// The default x86-64 target only has SSE2; these copies let LLVM use 8-wide AVX2 lanes where the
+// CPU has them (nn.md §9: 15–25 % of the update), chosen at run time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn elu_avx2(v: &mut [f32]) {
+    elu_body(v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn elu_backward_avx2(y: &[f32], grad: &mut [f32]) {
+    elu_backward_body(y, grad)
+}
+
+#[inline(always)]
+fn elu_body(v: &mut [f32]) {
     for x in v.iter_mut() {
         let e = fast_exp(x.min(0.0)) - 1.0;
         *x = if *x > 0.0 { *x } else { e };
     }
 }
 
-/// Multiplies `grad` by ELU'(x) written in terms of the output y: 1 for y > 0, y + 1 otherwise.
-pub fn elu_backward_inplace(y: &[f32], grad: &mut [f32]) {
+#[inline(always)]
+fn elu_backward_body(y: &[f32], grad: &mut [f32]) {
     for (g, &y) in grad.iter_mut().zip(y) {
         *g *= if y > 0.0 { 1.0 } else { y + 1.0 };
     }
