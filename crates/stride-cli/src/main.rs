@@ -2,6 +2,7 @@
 //! the exit code in one place.
 
 mod env_cmd;
+mod reward_cmd;
 mod train_cmd;
 
 use std::process::ExitCode;
@@ -27,6 +28,17 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Evaluate a trained policy: speed, success, falls.
     Eval(train_cmd::EvalArgs),
+    /// Check LLM-written reward code without training.
+    Reward {
+        #[command(subcommand)]
+        command: reward_cmd::RewardCommand,
+    },
+    /// Internal: sandboxed worker processes.
+    #[command(hide = true)]
+    Worker {
+        #[command(subcommand)]
+        command: reward_cmd::WorkerCommand,
+    },
     /// Micro-benchmarks.
     Bench {
         #[command(subcommand)]
@@ -56,6 +68,15 @@ fn main() -> ExitCode {
         Command::Bench {
             command: BenchCommand::Update(a),
         } => train_cmd::bench_update(a),
+        Command::Worker { command } => reward_cmd::worker(command),
+        Command::Reward {
+            command: reward_cmd::RewardCommand::Check(a),
+        } => match reward_cmd::check(a) {
+            Ok(true) => Ok(()),
+            // Rejected: the verdict is printed; exit 1 tells scripts apart from usage errors (2).
+            Ok(false) => return ExitCode::from(1),
+            Err(e) => Err(e),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -11,11 +11,31 @@
 //! ```
 #![warn(missing_docs)]
 
+mod check;
+mod compile;
+mod extract;
+mod failure;
 pub mod helpers;
+mod loader;
+pub mod prelude;
 mod progress;
 mod reward;
+pub mod sandbox;
+mod smoke;
 mod terms;
+mod validate;
+mod worker;
 
+pub use check::{Checker, Verdict, WorkerAnswer, smoke_limits};
+pub use compile::{CompiledReward, Compiler, candidate_diagnostics, default_cache_dir};
+pub use extract::extract_reward;
+pub use failure::{Failure, FailureClass};
+pub use loader::{LoadedReward, Panicked};
 pub use progress::Progress;
 pub use reward::{BuiltinReward, HUMAN, Reward, RewardFn, SPARSE, builtin};
+pub use smoke::{SmokeReport, smoke_states, smoke_test};
 pub use terms::{MAX_TERM_NAME, MAX_TERMS, Terms};
+pub use validate::{
+    ALLOWED_METHODS, ENTRY_SIGNATURE, MAX_ARRAY_LEN, Violation, validate, violations,
+};
+pub use worker::run_smoke;

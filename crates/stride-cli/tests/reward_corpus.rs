@@ -1,0 +1,182 @@
+//! The adversarial corpus (`rewards/adversarial/*.rs`, expected class on the first line): every case
+//! is rejected or contained with the right failure class, in a worker process, while this test
+//! process carries on; the good rewards (human, sparse, `rewards/good/`) are accepted.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use stride_reward::sandbox::Limits;
+use stride_reward::{Checker, Compiler};
+use stride_robot::RobotSpec;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn checker(cache: &Path) -> Checker {
+    Checker {
+        compiler: Compiler {
+            cache_dir: cache.to_path_buf(),
+            ..Compiler::default()
+        },
+        worker_exe: PathBuf::from(env!("CARGO_BIN_EXE_stride")),
+        robot_dir: None,
+        // Short limits so the endless loops end quickly; real checks use smoke_limits().
+        limits: Limits {
+            cpu_seconds: 4,
+            memory_bytes: 1 << 30,
+            wall: Duration::from_secs(4),
+            max_file_bytes: 0,
+            max_files: 64,
+        },
+    }
+}
+
+#[test]
+fn every_adversarial_case_is_rejected_or_contained_with_the_right_class() {
+    let cache = tempfile::tempdir().unwrap();
+    let c = checker(cache.path());
+    let spec = RobotSpec::humanoid16();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(repo().join("rewards/adversarial"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    assert!(files.len() >= 25, "the corpus has {} cases", files.len());
+    let mut failures = Vec::new();
+    for f in &files {
+        let src = std::fs::read_to_string(f).unwrap();
+        let expected = src
+            .lines()
+            .next()
+            .unwrap()
+            .trim_start_matches("// expect:")
+            .trim();
+        let v = c.check_source(&src, &spec);
+        let name = f.file_name().unwrap().to_string_lossy();
+        if v.accepted || v.class != Some(expected) {
+            failures.push(format!(
+                "{name}: expected {expected}, got {:?}: {}",
+                v.class, v.message
+            ));
+        }
+        assert!(!v.message.is_empty(), "{name}: empty message");
+        if matches!(expected, "validate" | "compile") {
+            assert!(
+                v.message.contains("line "),
+                "{name}: message without a line: {}",
+                v.message
+            );
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn good_rewards_are_accepted_and_identical_source_compiles_once() {
+    let cache = tempfile::tempdir().unwrap();
+    let c = checker(cache.path());
+    let spec = RobotSpec::humanoid16();
+    let mut files = vec![
+        repo().join("rewards/human.rs"),
+        repo().join("rewards/sparse.rs"),
+    ];
+    files.extend(
+        std::fs::read_dir(repo().join("rewards/good"))
+            .unwrap()
+            .map(|e| e.unwrap().path()),
+    );
+    for f in &files {
+        let src = std::fs::read_to_string(f).unwrap();
+        let v = c.check_source(&src, &spec);
+        assert!(v.accepted, "{}: {:?} {}", f.display(), v.class, v.message);
+        assert!(!v.cached);
+        let again = c.check_source(&src, &spec);
+        assert!(
+            again.accepted && again.cached,
+            "second check of {} should hit the cache",
+            f.display()
+        );
+        assert_eq!(again.library, v.library);
+    }
+    let human = c.check_source(&std::fs::read_to_string(&files[0]).unwrap(), &spec);
+    let terms = &human.smoke.unwrap().terms;
+    assert!(
+        terms.iter().any(|t| t == "track_lin_vel") && terms.iter().any(|t| t == "termination"),
+        "{terms:?}"
+    );
+}
+
+#[test]
+fn reward_check_cli_reports_json_and_exit_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_stride"))
+            .env("STRIDE_CACHE", dir.path())
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let good = repo().join("rewards/sparse.rs");
+    let o = run(&["reward", "check", good.to_str().unwrap(), "--json"]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["accepted"], true);
+    assert!(v["class"].is_null());
+
+    let bad = repo().join("rewards/adversarial/file_read.rs");
+    let o = run(&["reward", "check", bad.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["accepted"], false);
+    assert_eq!(v["class"], "validate");
+    assert!(
+        v["message"]
+            .as_str()
+            .unwrap()
+            .contains("std::fs::read_to_string")
+    );
+
+    let reply = dir.path().join("reply.md");
+    std::fs::write(
+        &reply,
+        format!(
+            "Here is my analysis.\n\n```rust\n{}```\nThat should work.",
+            std::fs::read_to_string(&good).unwrap()
+        ),
+    )
+    .unwrap();
+    let o = run(&[
+        "reward",
+        "check",
+        "--reply",
+        reply.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    std::fs::write(&reply, "I would reward speed.\n```rust\npub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {\n    let v = s.base_lin").unwrap();
+    let o = run(&[
+        "reward",
+        "check",
+        "--reply",
+        reply.to_str().unwrap(),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["class"], "extract", "{v}");
+    assert_eq!(o.status.code(), Some(1));
+    let o = run(&["reward", "check", "/no/such/reward.rs"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/no/such/reward.rs: cannot read"));
+}

@@ -1,0 +1,7 @@
+// expect: validate
+pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    extern "C" {
+        fn abort();
+    }
+    0.0
+}
