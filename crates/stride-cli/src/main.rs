@@ -1,7 +1,9 @@
 //! The `stride` binary: parses arguments, dispatches each command to one library call, and sets
 //! the exit code in one place.
 
+mod candidate;
 mod env_cmd;
+mod reward_bench;
 mod reward_cmd;
 mod train_cmd;
 
@@ -50,6 +52,8 @@ enum Command {
 enum BenchCommand {
     /// Median time of one PPO minibatch update (compare with bench/ppo_update_torch.py).
     Update(train_cmd::UpdateBenchArgs),
+    /// Reward evaluation cost against an environment step, and reward compile time.
+    Reward(reward_bench::RewardBenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +72,9 @@ fn main() -> ExitCode {
         Command::Bench {
             command: BenchCommand::Update(a),
         } => train_cmd::bench_update(a),
+        Command::Bench {
+            command: BenchCommand::Reward(a),
+        } => reward_bench::bench_reward(a),
         Command::Worker { command } => reward_cmd::worker(command),
         Command::Reward {
             command: reward_cmd::RewardCommand::Check(a),

@@ -36,6 +36,12 @@ pub struct CheckArgs {
 pub enum WorkerCommand {
     /// Load a compiled reward and smoke-test it on real states; prints one JSON line.
     Smoke(SmokeArgs),
+    /// Train a candidate reward described by a job file; writes result.json in its output folder.
+    Train {
+        /// The job file written by `stride train --reward FILE.rs`.
+        #[arg(long)]
+        job: PathBuf,
+    },
 }
 
 /// `stride worker smoke`
@@ -97,5 +103,6 @@ pub fn worker(cmd: WorkerCommand) -> Result<()> {
             println!("{}", serde_json::to_string(&answer)?);
             Ok(())
         }
+        WorkerCommand::Train { job } => crate::candidate::worker_train(&job),
     }
 }

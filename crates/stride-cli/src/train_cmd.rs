@@ -7,14 +7,14 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use stride_report::{EventWriter, JsonlWriter};
 use stride_reward::Reward;
-use stride_rl::{Checkpoint, EvalConfig, IterationMetrics, TrainConfig, TrainObserver, TrainSetup};
+use stride_rl::{Checkpoint, EvalConfig, IterationMetrics, TrainConfig, TrainObserver};
 use stride_robot::RobotSpec;
 use stride_sim::{SimConfig, TerrainKind};
 
 /// `stride train`
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// Reward: `human`, `sparse` (LLM-written FILE.rs arrives with the reward sandbox).
+    /// Reward: `human`, `sparse`, or a reward source file FILE.rs.
     #[arg(long, default_value = "human")]
     reward: String,
     /// Terrain: flat, wave or random-uniform.
@@ -109,10 +109,50 @@ fn robot(dir: Option<&PathBuf>) -> Result<RobotSpec> {
     })
 }
 
-struct Outputs {
-    metrics: JsonlWriter,
-    tb: EventWriter,
-    bar: Option<ProgressBar>,
+/// The progress bar of a training run.
+pub fn progress_bar() -> ProgressBar {
+    let b = ProgressBar::new(1000);
+    b.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {percent:>3}% eta {eta} {msg}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    b
+}
+
+/// What a training worker is asked to do (`stride worker train --job FILE`).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct WorkerJob {
+    /// Candidate reward source.
+    pub source: PathBuf,
+    /// Reward name recorded in checkpoints.
+    pub reward: String,
+    /// Robot folder (`None` = built-in).
+    pub robot: Option<PathBuf>,
+    /// Simulation settings.
+    pub sim: SimConfig,
+    /// Training settings.
+    pub train: TrainConfig,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// Metrics files of a training run, plus one JSON line per iteration on stdout for the orchestrator.
+pub struct Outputs {
+    /// metrics.jsonl
+    pub metrics: JsonlWriter,
+    /// TensorBoard events.
+    pub tb: EventWriter,
+}
+
+impl Outputs {
+    /// Opens `out/metrics.jsonl` and `out/tb/`.
+    pub fn open(out: &std::path::Path) -> Result<Outputs> {
+        Ok(Outputs {
+            metrics: JsonlWriter::append(&out.join("metrics.jsonl"))?,
+            tb: EventWriter::create(&out.join("tb"))?,
+        })
+    }
 }
 
 impl TrainObserver for Outputs {
@@ -148,30 +188,18 @@ impl TrainObserver for Outputs {
             self.tb.scalar(tag, step, v).map_err(|e| e.to_string())?;
         }
         self.tb.flush().map_err(|e| e.to_string())?;
-        if let Some(bar) = &self.bar {
-            bar.set_position((m.progress * 1000.0) as u64);
-            bar.set_message(format!(
-                "it {} | {:.0} steps/s | speed {:.2} m/s | success {:.0}% | falls {:.0}%",
-                m.iteration,
-                m.fps,
-                f.mean_speed,
-                100.0 * f.success_rate,
-                100.0 * f.fall_rate
-            ));
-        }
+        // The orchestrator reads these lines for its progress bar.
+        println!("{}", serde_json::to_string(m).map_err(|e| e.to_string())?);
         Ok(())
     }
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
-    let reward: Box<dyn Reward> = match stride_reward::builtin(&a.reward) {
-        Some(r) => Box::new(r),
-        None if a.reward.ends_with(".rs") => {
-            bail!(
-                "--reward {}: reward source files need the reward sandbox, which is not built yet",
-                a.reward
-            )
-        }
+    // Built-in rewards take the same path as LLM-written ones: their source is checked, compiled
+    // and trained in a sandboxed worker.
+    let (reward_name, builtin_source) = match stride_reward::builtin(&a.reward) {
+        Some(r) => (r.name().to_string(), Some(r.source())),
+        None if a.reward.ends_with(".rs") => (a.reward.clone(), None),
         None => bail!(
             "--reward: unknown reward `{}` (expected human, sparse or FILE.rs)",
             a.reward
@@ -195,54 +223,34 @@ pub fn train(a: TrainArgs) -> Result<()> {
     let spec = robot(a.robot.as_ref())?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
-    let resolved = serde_json::json!({ "reward": reward.name(), "robot": a.robot, "sim": sim, "train": train });
+    let resolved =
+        serde_json::json!({ "reward": reward_name, "robot": a.robot, "sim": sim, "train": train });
     std::fs::write(
         a.out.join("config.json"),
         serde_json::to_string_pretty(&resolved)?,
     )?;
-    let bar = (!a.quiet).then(|| {
-        let b = ProgressBar::new(1000);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:30}] {percent:>3}% eta {eta} {msg}",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        b
-    });
-    let mut out = Outputs {
-        metrics: JsonlWriter::append(&a.out.join("metrics.jsonl"))?,
-        tb: EventWriter::create(&a.out.join("tb"))?,
-        bar,
+    let source = match builtin_source {
+        Some(text) => {
+            let path = a.out.join("reward.rs");
+            std::fs::write(&path, text)
+                .with_context(|| format!("{}: cannot write", path.display()))?;
+            path
+        }
+        None => PathBuf::from(&a.reward),
     };
-    let setup = TrainSetup {
-        spec,
-        robot_dir: a.robot.clone(),
+    let job = WorkerJob {
+        source,
+        reward: reward_name,
+        robot: a.robot.clone(),
         sim,
         train,
         out: a.out.clone(),
     };
-    let cpu0 = process_cpu_seconds();
-    let summary = stride_rl::train(&setup, reward.as_ref(), &mut out)?;
-    let cores_busy = (process_cpu_seconds() - cpu0) / summary.elapsed_s.max(1e-9);
-    if let Some(b) = &out.bar {
-        b.finish();
-    }
-    println!(
-        "trained {} iterations, {} env steps in {:.1} s ({:.0} steps/s, {:.2} cores busy on average); policy: {}",
-        summary.iterations,
-        summary.env_steps,
-        summary.elapsed_s,
-        summary.env_steps as f64 / summary.elapsed_s,
-        cores_busy,
-        summary.policy.display()
-    );
-    Ok(())
+    crate::candidate::train_candidate(&job, &spec, a.quiet)
 }
 
 /// CPU time (user + system) this process has used [s], from /proc/self/stat (Linux; 0 elsewhere).
-fn process_cpu_seconds() -> f64 {
+pub fn process_cpu_seconds() -> f64 {
     let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
         return 0.0;
     };

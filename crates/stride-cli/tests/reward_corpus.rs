@@ -180,3 +180,58 @@ fn reward_check_cli_reports_json_and_exit_codes() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/no/such/reward.rs: cannot read"));
 }
+
+#[test]
+fn a_candidate_reward_trains_in_a_sandboxed_worker() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("train.toml");
+    std::fs::write(
+        &cfg,
+        "[ppo]\nnum_envs = 8\nnum_steps = 8\nactor_hidden = [16]\ncritic_hidden = [16]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    let src = repo().join("rewards/good/sprint_terms.rs");
+    let run = |reward: &Path, out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_stride"))
+            .env("STRIDE_CACHE", dir.path().join("cache"))
+            .args([
+                "train",
+                "--quiet",
+                "--steps",
+                "128",
+                "--config",
+                cfg.to_str().unwrap(),
+                "--reward",
+            ])
+            .arg(reward)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let o = run(&src, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let result: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("result.json")).unwrap()).unwrap();
+    assert_eq!(result["status"], "trained", "{result}");
+    let metrics = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
+    let last: serde_json::Value = serde_json::from_str(metrics.lines().last().unwrap()).unwrap();
+    assert!(
+        last["reward_terms"]["hip_swing"].is_number(),
+        "the candidate's own terms are logged: {last}"
+    );
+    assert!(out.join("policy.json").exists());
+
+    // A rejected candidate never reaches the worker, and says why.
+    let o = run(
+        &repo().join("rewards/adversarial/network.rs"),
+        &dir.path().join("bad"),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("rejected (validate)") && err.contains("std::net::TcpStream::connect"),
+        "{err}"
+    );
+}

@@ -15,6 +15,14 @@ pub enum RlError {
     /// The environment could not be built.
     #[error(transparent)]
     Sim(#[from] stride_sim::SimError),
+    /// Training produced non-finite losses or parameters.
+    #[error("training diverged at iteration {iteration}: {what} became non-finite")]
+    Diverged {
+        /// Iteration at which it was detected.
+        iteration: u64,
+        /// What became non-finite.
+        what: String,
+    },
     /// A checkpoint could not be read or written.
     #[error("{path}: {reason}")]
     Checkpoint {

@@ -222,6 +222,17 @@ pub fn train(
         norm.normalize(&mut obs);
         ppo.net.act(&obs, ne, &mut mean, &mut value);
         let update = ppo.update(&mut buf, &value, &mut rng);
+        if !update.loss.loss.is_finite() || ppo.net.params().iter().any(|p| !p.is_finite()) {
+            let what = if update.loss.loss.is_finite() {
+                "the network parameters"
+            } else {
+                "the loss"
+            };
+            return Err(RlError::Diverged {
+                iteration,
+                what: what.into(),
+            });
+        }
         env_steps += (ne * p.num_steps) as u64;
         let elapsed = t_iter.elapsed().as_secs_f64();
 
