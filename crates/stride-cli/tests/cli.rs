@@ -1,29 +1,9 @@
 //! The `stride env` commands end to end: output on good input, one clear error (exit code 2,
 //! never a panic) on bad input.
 
-use std::process::{Command, Output};
+mod common;
 
-fn stride(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stride"))
-        .args(args)
-        .output()
-        .expect("run stride")
-}
-
-fn fails_with(args: &[&str], needle: &str) {
-    let out = stride(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "{args:?} should exit 2, stderr: {err}"
-    );
-    assert!(
-        err.contains(needle),
-        "{args:?}: `{err}` should mention `{needle}`"
-    );
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-}
+use common::{fails_with, stride};
 
 #[test]
 fn env_info_describes_the_robot_and_sizes() {

@@ -1,28 +1,8 @@
 //! `stride train` and `stride eval` end to end on a tiny budget, and their input errors.
 
-use std::process::{Command, Output};
+mod common;
 
-fn stride(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stride"))
-        .args(args)
-        .output()
-        .expect("run stride")
-}
-
-fn fails_with(args: &[&str], needle: &str) {
-    let out = stride(args);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(
-        out.status.code(),
-        Some(2),
-        "{args:?} should exit 2, stderr: {err}"
-    );
-    assert!(
-        err.contains(needle),
-        "{args:?}: `{err}` should mention `{needle}`"
-    );
-    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-}
+use common::{fails_with, stride};
 
 #[test]
 fn train_then_eval_a_tiny_policy() {

@@ -1,0 +1,27 @@
+//! Helpers shared by the CLI tests: run the built `stride` binary and check its errors.
+
+use std::process::{Command, Output};
+
+/// Runs `stride ARGS`.
+pub fn stride(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(args)
+        .output()
+        .expect("run stride")
+}
+
+/// Asserts that `stride ARGS` fails with exit code 2, mentions `needle`, and does not panic.
+pub fn fails_with(args: &[&str], needle: &str) {
+    let out = stride(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{args:?} should exit 2, stderr: {err}"
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: `{err}` should mention `{needle}`"
+    );
+    assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
