@@ -6,8 +6,7 @@ use rand::{Rng, SeedableRng};
 use stride_rl::loss::gaussian_log_prob;
 use stride_rl::mlp::gaussian;
 use stride_rl::{
-    ActorCritic, Checkpoint, CpuPolicy, EvalConfig, IterationMetrics, PolicyNet, Ppo, PpoConfig,
-    RolloutBuffer,
+    ActorCritic, Checkpoint, CpuPolicy, EvalConfig, IterationMetrics, Ppo, PpoConfig, RolloutBuffer,
 };
 use stride_rl::{TrainConfig, TrainObserver, TrainSetup};
 

@@ -1,0 +1,22 @@
+//! LLM backends for stride: one [`ChatBackend`] trait and an HTTP backend for the two wire formats
+//! that cover nearly every server — OpenAI-compatible `chat/completions` (OpenAI, DeepSeek, Ollama,
+//! vLLM, llama.cpp server, LM Studio) and Anthropic `v1/messages`. K samples are K parallel
+//! requests ([`sample`]), because several servers reject `n > 1`.
+//!
+//! ```no_run
+//! use stride_llm::{ChatBackend, ChatRequest, HttpBackend, HttpBackendConfig, Message, Role};
+//! let backend = HttpBackend::new(HttpBackendConfig::default()).unwrap();
+//! let reply = backend
+//!     .complete(&ChatRequest { messages: vec![Message::new(Role::User, "Hello")], temperature: 1.0, max_tokens: 64 })
+//!     .unwrap();
+//! println!("{} ({} tokens, ${:.4})", reply.text, reply.usage.output_tokens, reply.cost_usd);
+//! ```
+#![warn(missing_docs)]
+
+mod chat;
+mod error;
+mod http;
+
+pub use chat::{ChatBackend, ChatReply, ChatRequest, Message, Role, Usage, sample};
+pub use error::LlmError;
+pub use http::{HttpBackend, HttpBackendConfig, Price, WireFormat};
