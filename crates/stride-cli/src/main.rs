@@ -3,6 +3,7 @@
 
 mod candidate;
 mod env_cmd;
+mod prompt_cmd;
 mod reward_bench;
 mod reward_cmd;
 mod train_cmd;
@@ -30,6 +31,8 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Evaluate a trained policy: speed, success, falls.
     Eval(train_cmd::EvalArgs),
+    /// Print the exact messages sent to the LLM for a task.
+    Prompt(prompt_cmd::PromptArgs),
     /// Check LLM-written reward code without training.
     Reward {
         #[command(subcommand)]
@@ -76,6 +79,7 @@ fn main() -> ExitCode {
             command: BenchCommand::Reward(a),
         } => reward_bench::bench_reward(a),
         Command::Worker { command } => reward_cmd::worker(command),
+        Command::Prompt(a) => prompt_cmd::prompt(a),
         Command::Reward {
             command: reward_cmd::RewardCommand::Check(a),
         } => match reward_cmd::check(a) {

@@ -16,7 +16,11 @@
 mod chat;
 mod error;
 mod http;
+mod prompt;
+mod task;
 
 pub use chat::{ChatBackend, ChatReply, ChatRequest, Message, Role, Usage, sample};
 pub use error::LlmError;
 pub use http::{HttpBackend, HttpBackendConfig, Price, WireFormat};
+pub use prompt::{Context, Method, Templates, state_fill_source};
+pub use task::Task;

@@ -32,6 +32,9 @@ pub struct RobotConfigFile {
     pub default_pose: BTreeMap<String, f64>,
     /// PD gains by joint-name pattern.
     pub pd: PdGainsFile,
+    /// Free text for the LLM: sign conventions and anything else a reward writer should know.
+    #[serde(default)]
+    pub notes: String,
 }
 
 /// `[pd]` of `robot.toml`: gains keyed by a substring of joint names; the longest matching key wins.
@@ -73,6 +76,8 @@ pub struct RobotConfig {
     pub kp: Vec<f64>,
     /// Derivative gain per actuated joint \[N·m·s/rad\].
     pub kd: Vec<f64>,
+    /// Notes for the LLM (sign conventions).
+    pub notes: String,
 }
 
 impl RobotConfigFile {
@@ -170,6 +175,7 @@ impl RobotConfigFile {
                 .collect(),
             kp: gains(&self.pd.stiffness, "stiffness")?,
             kd: gains(&self.pd.damping, "damping")?,
+            notes: self.notes.trim().to_string(),
         })
     }
 }

@@ -1,0 +1,204 @@
+//! Prompt templates (files a user can override) and the environment-as-context builder.
+//!
+//! The context is the environment's own code, verbatim from the crate sources: the `State` struct,
+//! the simulator function that fills it, the per-robot constants, the helper functions; plus the
+//! URDF joint and link tables and the task.
+
+use std::path::Path;
+
+use stride_robot::RobotSpec;
+
+use crate::chat::{Message, Role};
+use crate::error::LlmError;
+use crate::task::Task;
+
+/// Which method's prompts to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// STRIDE: environment code, URDF facts, biomechanics-aware task, statistics-driven reflection.
+    Stride,
+    /// The Eureka baseline: environment code and task, Eureka-style policy feedback.
+    Eureka,
+}
+
+impl std::str::FromStr for Method {
+    type Err = LlmError;
+    fn from_str(s: &str) -> Result<Method, LlmError> {
+        match s {
+            "stride" => Ok(Method::Stride),
+            "eureka" => Ok(Method::Eureka),
+            _ => Err(LlmError::Config(format!(
+                "unknown method `{s}` (expected stride or eureka)"
+            ))),
+        }
+    }
+}
+
+/// The four templates of a method.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Templates {
+    /// System prompt.
+    pub system: String,
+    /// First user message.
+    pub initial_user: String,
+    /// Reflection message with `{feedback}`.
+    pub reflection: String,
+    /// Code-format tip, inserted as `{code_tip}`.
+    pub code_tip: String,
+}
+
+const FILES: [&str; 4] = [
+    "system.md",
+    "initial_user.md",
+    "reflection.md",
+    "code_tip.md",
+];
+
+impl Templates {
+    /// The built-in templates (`prompts/<method>/`).
+    pub fn builtin(method: Method) -> Templates {
+        match method {
+            Method::Stride => Templates {
+                system: include_str!("../../../prompts/stride/system.md").into(),
+                initial_user: include_str!("../../../prompts/stride/initial_user.md").into(),
+                reflection: include_str!("../../../prompts/stride/reflection.md").into(),
+                code_tip: include_str!("../../../prompts/stride/code_tip.md").into(),
+            },
+            Method::Eureka => Templates {
+                system: include_str!("../../../prompts/eureka/system.md").into(),
+                initial_user: include_str!("../../../prompts/eureka/initial_user.md").into(),
+                reflection: include_str!("../../../prompts/eureka/reflection.md").into(),
+                code_tip: include_str!("../../../prompts/eureka/code_tip.md").into(),
+            },
+        }
+    }
+
+    /// The built-in templates with any of `system.md`, `initial_user.md`, `reflection.md`,
+    /// `code_tip.md` found in `dir` replacing them.
+    pub fn with_overrides(method: Method, dir: &Path) -> Result<Templates, LlmError> {
+        let mut t = Templates::builtin(method);
+        if !dir.is_dir() {
+            return Err(LlmError::Config(format!(
+                "{}: not a folder of prompt templates",
+                dir.display()
+            )));
+        }
+        for (name, slot) in FILES.iter().zip([
+            &mut t.system,
+            &mut t.initial_user,
+            &mut t.reflection,
+            &mut t.code_tip,
+        ]) {
+            let p = dir.join(name);
+            if p.exists() {
+                *slot = std::fs::read_to_string(&p)
+                    .map_err(|e| LlmError::Config(format!("{}: {e}", p.display())))?;
+            }
+        }
+        Ok(t)
+    }
+}
+
+/// The simulator function that fills `State` after each step, verbatim.
+pub fn state_fill_source() -> &'static str {
+    let env = include_str!("../../stride-sim/src/env.rs");
+    let start = env
+        .find("    /// Refreshes `state` from MuJoCo")
+        .unwrap_or(0);
+    let end = env[start..]
+        .find("    fn record_frame")
+        .map_or(env.len(), |e| start + e);
+    &env[start..end]
+}
+
+/// Everything the templates can refer to.
+pub struct Context<'a> {
+    /// The task.
+    pub task: &'a Task,
+    /// The robot.
+    pub spec: &'a RobotSpec,
+    /// Control rate \[Hz\].
+    pub control_hz: f64,
+}
+
+fn fill(template: &str, vars: &[(&str, &str)]) -> String {
+    let mut out = template.to_string();
+    for (k, v) in vars {
+        out = out.replace(&format!("{{{k}}}"), v);
+    }
+    out
+}
+
+impl Context<'_> {
+    fn vars(&self, t: &Templates) -> Vec<(&'static str, String)> {
+        let r = &self.spec.robot;
+        vec![
+            ("task_description", self.task.description.trim().to_string()),
+            ("success_criterion", self.task.success_criterion()),
+            (
+                "robot_summary",
+                format!(
+                    "`{}`: {} actuated joints, {:.1} kg, {:.2} m tall standing, base link `{}`, feet {}.\n{}",
+                    r.name,
+                    r.num_dofs(),
+                    r.total_mass(),
+                    self.spec.standing_height(),
+                    self.spec.config.base_link,
+                    self.spec.config.feet.join(", "),
+                    self.spec.config.notes
+                ),
+            ),
+            ("joint_table", self.spec.joint_table()),
+            ("link_table", self.spec.link_table()),
+            ("control_hz", format!("{}", self.control_hz.round())),
+            (
+                "state_source",
+                stride_sim::STATE_SOURCE.trim_end().to_string(),
+            ),
+            (
+                "state_fill_source",
+                state_fill_source().trim_end().to_string(),
+            ),
+            (
+                "robot_constants",
+                stride_reward::prelude::robot_constants(self.spec)
+                    .trim_end()
+                    .to_string(),
+            ),
+            (
+                "helpers_source",
+                stride_reward::prelude::HELPERS_RS.trim_end().to_string(),
+            ),
+            ("code_tip", t.code_tip.trim().to_string()),
+        ]
+    }
+
+    /// System + first user message.
+    pub fn initial_messages(&self, t: &Templates) -> Vec<Message> {
+        let vars = self.vars(t);
+        let v: Vec<(&str, &str)> = vars.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        vec![
+            Message::new(Role::System, fill(&t.system, &v)),
+            Message::new(Role::User, fill(&t.initial_user, &v)),
+        ]
+    }
+
+    /// The reflection message for `feedback` (training statistics as text) and optional human feedback.
+    pub fn reflection_message(
+        &self,
+        t: &Templates,
+        feedback: &str,
+        human: Option<&str>,
+    ) -> Message {
+        let mut vars = self.vars(t);
+        vars.push(("feedback", feedback.trim().to_string()));
+        vars.push((
+            "human_feedback",
+            human.map_or(String::new(), |h| {
+                format!("\nA human watching the robot adds: {}\n", h.trim())
+            }),
+        ));
+        let v: Vec<(&str, &str)> = vars.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        Message::new(Role::User, fill(&t.reflection, &v))
+    }
+}
