@@ -16,11 +16,15 @@
 mod chat;
 mod error;
 mod http;
+mod manual;
 mod prompt;
+mod replay;
 mod task;
 
 pub use chat::{ChatBackend, ChatReply, ChatRequest, Message, Role, Usage, sample};
 pub use error::LlmError;
 pub use http::{HttpBackend, HttpBackendConfig, Price, WireFormat};
+pub use manual::ManualBackend;
 pub use prompt::{Context, Method, Templates, state_fill_source};
+pub use replay::{Recorder, ReplayBackend, request_key};
 pub use task::Task;

@@ -1,0 +1,101 @@
+//! Recording any backend and replaying the transcript; the manual backend's prompt/reply files.
+
+use std::time::Duration;
+
+use stride_llm::{
+    ChatBackend, ChatReply, ChatRequest, LlmError, ManualBackend, Message, Recorder, ReplayBackend,
+    Role, Usage, sample,
+};
+
+struct Counter(std::sync::atomic::AtomicUsize);
+
+impl ChatBackend for Counter {
+    fn label(&self) -> String {
+        "counter".into()
+    }
+    fn complete(&self, _: &ChatRequest) -> Result<ChatReply, LlmError> {
+        let n = self.0.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        Ok(ChatReply {
+            text: format!("reply {n}"),
+            truncated: false,
+            usage: Usage {
+                input_tokens: 10,
+                output_tokens: 5,
+            },
+            cost_usd: 0.001,
+            backend: "counter".into(),
+            attempts: 1,
+        })
+    }
+}
+
+fn request(text: &str) -> ChatRequest {
+    ChatRequest {
+        messages: vec![Message::new(Role::User, text)],
+        temperature: 1.0,
+        max_tokens: 100,
+    }
+}
+
+#[test]
+fn recorded_replies_replay_in_order_per_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = Recorder::new(Counter(Default::default()), dir.path()).unwrap();
+    let a = sample(&rec, &request("a"), 3, 2);
+    let b = rec.complete(&request("b")).unwrap();
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 4);
+    let replay = ReplayBackend::new(dir.path()).unwrap();
+    let mut texts: Vec<String> = (0..3)
+        .map(|_| replay.complete(&request("a")).unwrap().text)
+        .collect();
+    let mut want: Vec<String> = a.into_iter().map(|r| r.unwrap().text).collect();
+    texts.sort();
+    want.sort();
+    assert_eq!(texts, want, "the three samples of `a` come back");
+    let rb = replay.complete(&request("b")).unwrap();
+    assert_eq!(rb.text, b.text);
+    assert_eq!(rb.usage, b.usage);
+    assert!(rb.backend.starts_with("replay("));
+    let e = replay.complete(&request("a")).unwrap_err();
+    assert!(
+        matches!(e, LlmError::Config(ref m) if m.contains("no recorded reply")),
+        "{e}"
+    );
+    assert!(ReplayBackend::new(&dir.path().join("none")).is_err());
+}
+
+#[test]
+fn manual_backend_writes_the_prompt_and_waits_for_the_reply_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = ManualBackend::new(dir.path(), Duration::from_secs(10)).unwrap();
+    let req = ChatRequest {
+        messages: vec![
+            Message::new(Role::System, "sys"),
+            Message::new(Role::User, "write a reward"),
+        ],
+        temperature: 1.0,
+        max_tokens: 10,
+    };
+    let (prompt, reply) = m.paths(&req);
+    let writer = std::thread::spawn(move || {
+        while !prompt.exists() {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let p = std::fs::read_to_string(&prompt).unwrap();
+        assert!(p.contains("=== system ===\nsys") && p.contains("write a reward"));
+        std::fs::write(&reply, "half").unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        std::fs::write(&reply, "```rust\nfn compute_reward() {}\n```\n").unwrap();
+    });
+    let r = m.complete(&req).unwrap();
+    writer.join().unwrap();
+    assert_eq!(
+        r.text, "```rust\nfn compute_reward() {}\n```\n",
+        "the half-written file was not taken"
+    );
+    let quick = ManualBackend::new(dir.path(), Duration::from_millis(300)).unwrap();
+    assert!(matches!(
+        quick.complete(&request("nobody answers")),
+        Err(LlmError::Timeout(_))
+    ));
+}
