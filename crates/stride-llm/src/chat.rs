@@ -78,6 +78,14 @@ pub trait ChatBackend: Send + Sync {
     fn label(&self) -> String;
     /// One completion.
     fn complete(&self, request: &ChatRequest) -> Result<ChatReply, LlmError>;
+
+    /// Completion number `index` of K samples of one request. Backends whose answers depend on
+    /// the sample (the offline proposer, replay) override it so K samples stay deterministic
+    /// whatever the thread scheduling; others sample anew.
+    fn complete_sample(&self, request: &ChatRequest, index: usize) -> Result<ChatReply, LlmError> {
+        let _ = index;
+        self.complete(request)
+    }
 }
 
 /// `k` completions as `k` parallel requests, at most `concurrency` in flight (several servers reject
@@ -90,11 +98,10 @@ pub fn sample(
 ) -> Vec<Result<ChatReply, LlmError>> {
     let concurrency = concurrency.max(1);
     let mut out: Vec<Option<Result<ChatReply, LlmError>>> = (0..k).map(|_| None).collect();
-    for chunk in out.chunks_mut(concurrency) {
+    for (c, chunk) in out.chunks_mut(concurrency).enumerate() {
         std::thread::scope(|s| {
-            let handles: Vec<_> = chunk
-                .iter()
-                .map(|_| s.spawn(|| backend.complete(request)))
+            let handles: Vec<_> = (0..chunk.len())
+                .map(|i| s.spawn(move || backend.complete_sample(request, c * concurrency + i)))
                 .collect();
             for (slot, h) in chunk.iter_mut().zip(handles) {
                 *slot = Some(h.join().unwrap_or_else(|_| {

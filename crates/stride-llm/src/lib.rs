@@ -17,6 +17,7 @@ mod chat;
 mod error;
 mod http;
 mod manual;
+mod offline;
 mod prompt;
 mod replay;
 mod task;
@@ -25,6 +26,7 @@ pub use chat::{ChatBackend, ChatReply, ChatRequest, Message, Role, Usage, sample
 pub use error::LlmError;
 pub use http::{HttpBackend, HttpBackendConfig, Price, WireFormat};
 pub use manual::ManualBackend;
+pub use offline::{Candidate, ComponentStats, OfflineProposer, parse_feedback};
 pub use prompt::{Context, Method, Templates, state_fill_source};
 pub use replay::{Recorder, ReplayBackend, request_key};
 pub use task::Task;

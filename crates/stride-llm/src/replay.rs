@@ -92,6 +92,13 @@ impl ChatBackend for ReplayBackend {
         format!("replay:{}", self.dir.display())
     }
 
+    fn complete_sample(&self, request: &ChatRequest, index: usize) -> Result<ChatReply, LlmError> {
+        if index == 0 {
+            return self.complete(request);
+        }
+        self.read(request, index)
+    }
+
     fn complete(&self, request: &ChatRequest) -> Result<ChatReply, LlmError> {
         let base = request_key(request, 0);
         let k = {
@@ -100,6 +107,12 @@ impl ChatBackend for ReplayBackend {
             *n += 1;
             *n - 1
         };
+        self.read(request, k)
+    }
+}
+
+impl ReplayBackend {
+    fn read(&self, request: &ChatRequest, k: usize) -> Result<ChatReply, LlmError> {
         let p = path(&self.dir, request, k);
         let text = std::fs::read(&p).map_err(|_| {
             LlmError::Config(format!(
