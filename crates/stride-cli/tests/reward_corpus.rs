@@ -2,6 +2,8 @@
 //! is rejected or contained with the right failure class, in a worker process, while this test
 //! process carries on; the good rewards (human, sparse, `rewards/good/`) are accepted.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -9,6 +11,8 @@ use std::time::Duration;
 use stride_reward::sandbox::Limits;
 use stride_reward::{Checker, Compiler};
 use stride_robot::RobotSpec;
+
+use common::tiny_train_config;
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -184,12 +188,7 @@ fn reward_check_cli_reports_json_and_exit_codes() {
 #[test]
 fn a_candidate_reward_trains_in_a_sandboxed_worker() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("train.toml");
-    std::fs::write(
-        &cfg,
-        "[ppo]\nnum_envs = 8\nnum_steps = 8\nactor_hidden = [16]\ncritic_hidden = [16]\n",
-    )
-    .unwrap();
+    let cfg = tiny_train_config(dir.path());
     let out = dir.path().join("run");
     let src = repo().join("rewards/good/sprint_terms.rs");
     let run = |reward: &Path, out: &Path| {

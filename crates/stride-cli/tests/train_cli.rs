@@ -2,17 +2,12 @@
 
 mod common;
 
-use common::{fails_with, stride};
+use common::{fails_with, stride, tiny_train_config};
 
 #[test]
 fn train_then_eval_a_tiny_policy() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("train.toml");
-    std::fs::write(
-        &cfg,
-        "[ppo]\nnum_envs = 8\nnum_steps = 8\nactor_hidden = [16]\ncritic_hidden = [16]\n",
-    )
-    .unwrap();
+    let cfg = tiny_train_config(dir.path());
     let out = dir.path().join("run");
     let o = stride(&[
         "train",

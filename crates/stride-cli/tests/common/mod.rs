@@ -1,5 +1,7 @@
-//! Helpers shared by the CLI tests: run the built `stride` binary and check its errors.
+//! Helpers shared by the CLI tests: run the built `stride` binary, check its errors, tiny configs.
+#![allow(dead_code)] // each test binary uses a different subset
 
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// Runs `stride ARGS`.
@@ -24,4 +26,15 @@ pub fn fails_with(args: &[&str], needle: &str) {
         "{args:?}: `{err}` should mention `{needle}`"
     );
     assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+}
+
+/// Writes a training config small enough for tests (8 envs × 8 steps, 16-unit networks) into `dir`.
+pub fn tiny_train_config(dir: &Path) -> PathBuf {
+    let cfg = dir.join("train.toml");
+    std::fs::write(
+        &cfg,
+        "[ppo]\nnum_envs = 8\nnum_steps = 8\nactor_hidden = [16]\ncritic_hidden = [16]\n",
+    )
+    .unwrap();
+    cfg
 }
