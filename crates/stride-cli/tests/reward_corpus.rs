@@ -234,3 +234,25 @@ fn a_candidate_reward_trains_in_a_sandboxed_worker() {
         "{err}"
     );
 }
+
+#[test]
+fn offline_proposer_candidates_pass_the_whole_check() {
+    use stride_llm::{ChatRequest, Message, OfflineProposer, Role, sample};
+    let cache = tempfile::tempdir().unwrap();
+    let c = checker(cache.path());
+    let spec = RobotSpec::humanoid16();
+    let task = std::fs::read_to_string(repo().join("tasks/sprint.toml")).unwrap();
+    let req = ChatRequest {
+        messages: vec![
+            Message::new(Role::System, "sys"),
+            Message::new(Role::User, task),
+        ],
+        temperature: 1.0,
+        max_tokens: 4000,
+    };
+    for reply in sample(&OfflineProposer::new(0), &req, 3, 3) {
+        let v = c.check_reply(&reply.unwrap().text, &spec);
+        assert!(v.accepted, "{:?}: {}", v.class, v.message);
+        assert!(v.smoke.unwrap().terms.len() >= 7);
+    }
+}
