@@ -134,8 +134,7 @@ impl Env {
         let yaw = self.rng.random_range(-1.0..=1.0) * r.yaw;
         let z = m.terrain.height(sx, y) + m.idx.standing_base_height + 0.01;
         m.set_default_pose(&mut self.data, [sx, y, z], yaw);
-        let ji = m.spec.robot.actuated_joints().collect::<Vec<_>>();
-        for (i, j) in ji.iter().enumerate() {
+        for (i, j) in m.spec.robot.actuated_joints().enumerate() {
             let a = m.idx.qpos_adr[i];
             let q = self.data.qpos()[a] + self.rng.random_range(-1.0..=1.0) * r.joint_pos;
             self.data.qpos_mut()[a] = q.clamp(j.limits.lower, j.limits.upper);
