@@ -6,6 +6,7 @@ mod env_cmd;
 mod prompt_cmd;
 mod reward_bench;
 mod reward_cmd;
+mod run_cmd;
 mod train_cmd;
 
 use std::process::ExitCode;
@@ -22,6 +23,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The STRIDE loop: LLM-designed rewards, trained, scored, reflected on; then the best trains
+    /// into a sprinting policy. Defaults: sprint task, flat ground, offline proposer, ~15 min.
+    Run(Box<run_cmd::RunArgs>),
     /// Inspect and benchmark the simulation environment.
     Env {
         #[command(subcommand)]
@@ -69,6 +73,7 @@ fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run(a) => run_cmd::run(*a),
         Command::Env { command } => env_cmd::run(command),
         Command::Train(a) => train_cmd::train(a),
         Command::Eval(a) => train_cmd::eval(a),

@@ -9,6 +9,7 @@ use stride_report::{EventWriter, JsonlWriter};
 use stride_reward::Reward;
 use stride_rl::{Checkpoint, EvalConfig, IterationMetrics, TrainConfig, TrainObserver};
 use stride_robot::RobotSpec;
+use stride_search::WorkerJob;
 use stride_sim::{SimConfig, TerrainKind};
 
 /// `stride train`
@@ -118,23 +119,6 @@ pub fn progress_bar() -> ProgressBar {
             .progress_chars("=> "),
     );
     b
-}
-
-/// What a training worker is asked to do (`stride worker train --job FILE`).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct WorkerJob {
-    /// Candidate reward source.
-    pub source: PathBuf,
-    /// Reward name recorded in checkpoints.
-    pub reward: String,
-    /// Robot folder (`None` = built-in).
-    pub robot: Option<PathBuf>,
-    /// Simulation settings.
-    pub sim: SimConfig,
-    /// Training settings.
-    pub train: TrainConfig,
-    /// Output folder.
-    pub out: PathBuf,
 }
 
 /// Metrics files of a training run, plus one JSON line per iteration on stdout for the orchestrator.

@@ -88,6 +88,21 @@ pub trait ChatBackend: Send + Sync {
     }
 }
 
+/// A boxed backend is a backend (so wrappers such as the recorder take any configured one).
+impl<B: ChatBackend + ?Sized> ChatBackend for Box<B> {
+    fn label(&self) -> String {
+        (**self).label()
+    }
+
+    fn complete(&self, request: &ChatRequest) -> Result<ChatReply, LlmError> {
+        (**self).complete(request)
+    }
+
+    fn complete_sample(&self, request: &ChatRequest, index: usize) -> Result<ChatReply, LlmError> {
+        (**self).complete_sample(request, index)
+    }
+}
+
 /// `k` completions as `k` parallel requests, at most `concurrency` in flight (several servers reject
 /// `n > 1`). Results are in request order; each is its own success or failure.
 pub fn sample(

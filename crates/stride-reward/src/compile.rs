@@ -153,9 +153,13 @@ impl Compiler {
             )
         };
         std::fs::create_dir_all(&self.cache_dir).map_err(|e| io("create the reward cache", e))?;
+        // Unique per process and call: threads of one search may compile the same source at once
+        // (the final rename into the cache is atomic, so either result wins).
+        static BUILDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let n = BUILDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let work = self
             .cache_dir
-            .join(format!("build-{}-{}", &hash[..16], std::process::id()));
+            .join(format!("build-{}-{}-{n}", &hash[..16], std::process::id()));
         std::fs::create_dir_all(&work).map_err(|e| io("create a build folder", e))?;
         let result = self.build(&work, &robot, &candidate, &library);
         let _ = std::fs::remove_dir_all(&work);

@@ -34,6 +34,12 @@ pub fn apply_limits(cmd: &mut Command, limits: Limits) {
             set_rlimit(libc::RLIMIT_FSIZE, limits.max_file_bytes)?;
             set_rlimit(libc::RLIMIT_NOFILE, limits.max_files)?;
             set_rlimit(libc::RLIMIT_CORE, 0)?;
+            // A worker must not outlive its orchestrator (after a kill -9 of `stride run`, an
+            // orphan would keep writing into a run directory that `--resume` reuses).
+            // prctl(PR_SET_PDEATHSIG) takes a signal number and is async-signal-safe.
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
             Ok(())
         });
     }

@@ -4,6 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::curriculum::CurriculumConfig;
 use crate::error::RlError;
 
 /// How the learning rate changes.
@@ -107,7 +108,7 @@ impl Default for PpoConfig {
     }
 }
 
-fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), RlError> {
+pub(crate) fn check(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), RlError> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
@@ -192,6 +193,12 @@ pub struct TrainConfig {
     pub target_speed: f64,
     /// Save a checkpoint every this many iterations (and at the end). Default 50.
     pub checkpoint_every: u64,
+    /// Command and terrain-level curriculum (`None`: fixed command range, level 0). Default none.
+    pub curriculum: Option<CurriculumConfig>,
+    /// Also evaluate the built-in human reward on every training step and log its per-iteration
+    /// correlation with the trained reward (`human_corr`), for the paper's correlation analysis.
+    /// Default false.
+    pub human_reference: bool,
 }
 
 impl Default for TrainConfig {
@@ -204,6 +211,8 @@ impl Default for TrainConfig {
             threads: 2,
             target_speed: 1.0,
             checkpoint_every: 50,
+            curriculum: None,
+            human_reference: false,
         }
     }
 }
@@ -219,6 +228,9 @@ impl TrainConfig {
         check("threads", self.threads as f64, 1.0, 1024.0)?;
         check("target_speed", self.target_speed, 0.0, 100.0)?;
         check("checkpoint_every", self.checkpoint_every as f64, 1.0, 1e9)?;
+        if let Some(c) = &self.curriculum {
+            c.validate()?;
+        }
         Ok(())
     }
 }

@@ -15,6 +15,7 @@ use stride_sim::{EpisodeSummary, SimConfig, SimModel, VecEnv};
 
 use crate::checkpoint::{Checkpoint, POLICY_FILE};
 use crate::config::TrainConfig;
+use crate::curriculum::Curriculum;
 use crate::error::RlError;
 use crate::fitness::FitnessStats;
 use crate::loss::gaussian_log_prob;
@@ -50,6 +51,14 @@ pub struct IterationMetrics {
     pub update: UpdateStats,
     /// Fraction of the budget used.
     pub progress: f64,
+    /// Upper end of the forward command range this iteration \[m/s\].
+    pub command_max: f64,
+    /// Mean terrain level of the environments.
+    pub terrain_level: f64,
+    /// Pearson correlation between the trained reward and the built-in human reward over this
+    /// iteration's steps (only with `human_reference`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub human_corr: Option<f64>,
 }
 
 /// Receives every iteration's metrics (the CLI writes JSONL, TensorBoard and a progress bar).
@@ -94,6 +103,46 @@ struct Slot {
     nonfinite: u64,
     terms: Terms,
     sums: Vec<(String, f64)>,
+    reference: Correlation,
+}
+
+/// Running sums for a Pearson correlation.
+#[derive(Clone, Copy, Default)]
+struct Correlation {
+    n: f64,
+    x: f64,
+    y: f64,
+    xx: f64,
+    yy: f64,
+    xy: f64,
+}
+
+impl Correlation {
+    fn add(&mut self, x: f64, y: f64) {
+        self.n += 1.0;
+        self.x += x;
+        self.y += y;
+        self.xx += x * x;
+        self.yy += y * y;
+        self.xy += x * y;
+    }
+
+    fn merge(&mut self, o: &Correlation) {
+        self.n += o.n;
+        self.x += o.x;
+        self.y += o.y;
+        self.xx += o.xx;
+        self.yy += o.yy;
+        self.xy += o.xy;
+    }
+
+    fn value(&self) -> Option<f64> {
+        let cov = self.xy - self.x * self.y / self.n;
+        let vx = self.xx - self.x * self.x / self.n;
+        let vy = self.yy - self.y * self.y / self.n;
+        let r = cov / (vx * vy).sqrt();
+        (self.n > 1.0 && vx > 1e-12 && vy > 1e-12 && r.is_finite()).then_some(r)
+    }
 }
 
 /// Trains a policy on `reward` until the step or time budget is spent.
@@ -130,6 +179,11 @@ pub fn train(
     let mut success_rate = 0.0;
     let mut last = None;
     let episode_length = model.sim.episode_length;
+    let mut curriculum = cfg
+        .curriculum
+        .clone()
+        .map(|c| Curriculum::new(c, &mut venv));
+    let human = cfg.human_reference.then_some(&stride_reward::HUMAN);
     let save = |ppo: &Ppo, norm: &Normalizer, iteration: u64, env_steps: u64, path: PathBuf| {
         Checkpoint {
             version: 1,
@@ -158,6 +212,9 @@ pub fn train(
             break;
         }
         let t_iter = Instant::now();
+        if let Some(c) = &curriculum {
+            c.advance(fraction, &mut venv);
+        }
         let progress = Progress {
             fraction,
             success_rate,
@@ -167,6 +224,7 @@ pub fn train(
         slots.iter_mut().for_each(|s| {
             s.sums.clear();
             s.nonfinite = 0;
+            s.reference = Correlation::default();
         });
         let mut episodes: Vec<EpisodeSummary> = Vec::new();
         for _ in 0..p.num_steps {
@@ -202,6 +260,13 @@ pub fn train(
                         None => slot.sums.push((name.to_string(), v)),
                     }
                 }
+                if let Some(h) = human {
+                    let mut scratch = Terms::default();
+                    let y = h.evaluate(state, &progress, &mut scratch);
+                    if y.is_finite() {
+                        slot.reference.add(slot.reward as f64, y);
+                    }
+                }
             })?;
             buf.obs.extend_from_slice(&obs);
             buf.actions.extend_from_slice(&actions);
@@ -214,6 +279,10 @@ pub fn train(
                 }
                 buf.rewards.push(r);
                 buf.dones.push(o.done());
+            }
+            if let Some(c) = &mut curriculum {
+                let finished = venv.finished().to_vec();
+                c.on_step(&finished, &mut venv);
             }
             episodes.extend(venv.finished().iter().flatten().copied());
         }
@@ -259,6 +328,16 @@ pub fn train(
             fitness,
             update,
             progress: progress_of(env_steps),
+            command_max: match &curriculum {
+                Some(c) => c.range(fraction)[1],
+                None => model.sim.command.lin_vel_x[1],
+            },
+            terrain_level: Curriculum::mean_level(&venv),
+            human_corr: human.and_then(|_| {
+                let mut all = Correlation::default();
+                slots.iter().for_each(|s| all.merge(&s.reference));
+                all.value()
+            }),
         };
         observer.on_iteration(&m).map_err(|e| RlError::Checkpoint {
             path: setup.out.clone(),

@@ -51,6 +51,7 @@ pub struct Env {
     rng: Pcg64,
     state: State,
     level: u32,
+    command_x: Option<[f64; 2]>,
     steps: u64,
     spawn_x: f64,
     last_episode: Option<EpisodeSummary>,
@@ -70,6 +71,7 @@ impl Env {
             state: constant_state(&model),
             model,
             level: 0,
+            command_x: None,
             steps: 0,
             spawn_x: 0.0,
             last_episode: None,
@@ -98,6 +100,17 @@ impl Env {
     /// Terrain level for the next reset (clamped to the terrain's levels).
     pub fn set_level(&mut self, level: u32) {
         self.level = level.min(self.model.sim.terrain.levels - 1);
+    }
+
+    /// The current terrain level.
+    pub fn level(&self) -> u32 {
+        self.level
+    }
+
+    /// Forward speed command range for the next resets, replacing `sim.command.lin_vel_x` (a
+    /// velocity curriculum widens it as training goes; `None` restores the configured range).
+    pub fn set_command_x(&mut self, range: Option<[f64; 2]>) {
+        self.command_x = range;
     }
 
     /// The summary of the last finished episode, if any.
@@ -153,7 +166,8 @@ impl Env {
                 lo
             }
         };
-        self.state.command = [draw(c.lin_vel_x), draw(c.lin_vel_y), draw(c.yaw_rate)];
+        let lin_vel_x = self.command_x.unwrap_or(c.lin_vel_x);
+        self.state.command = [draw(lin_vel_x), draw(c.lin_vel_y), draw(c.yaw_rate)];
         for i in 0..m.idx.n {
             self.data.ctrl_mut()[i] = m.spec.config.default_pose[i];
         }

@@ -1,0 +1,354 @@
+//! The reflection text: what training with a reward did, read from its `metrics.jsonl` (the
+//! source of truth of every training), in the form the reflection prompt and the offline proposer
+//! read (`component NAME: max X mean Y min Z corr R`, `success_rate V`, `fall_rate V`).
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::{SearchError, io};
+
+/// One line of metrics.jsonl, the fields the reflection uses.
+#[derive(Debug, Deserialize)]
+struct Line {
+    iteration: u64,
+    env_steps: u64,
+    #[serde(default)]
+    reward_terms: BTreeMap<String, f64>,
+    #[serde(default)]
+    episodes: usize,
+    #[serde(default)]
+    mean_speed: f64,
+    #[serde(default)]
+    success_rate: f64,
+    #[serde(default)]
+    fall_rate: f64,
+    #[serde(default)]
+    mean_episode_length_s: f64,
+    #[serde(default)]
+    human_corr: Option<f64>,
+}
+
+/// Per-iteration series of one training.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrainingStats {
+    /// Training iterations.
+    pub iterations: Vec<u64>,
+    /// Environment steps at the end.
+    pub env_steps: u64,
+    /// Mean per-step value of each reward component, per iteration.
+    pub components: BTreeMap<String, Vec<f64>>,
+    /// Whether any episode ended in the iteration (the episode statistics are empty otherwise).
+    pub has_episodes: Vec<bool>,
+    /// Task score (mean forward speed of the iteration's finished episodes) \[m/s\].
+    pub task_score: Vec<f64>,
+    /// Success rate of the iteration's finished episodes.
+    pub success: Vec<f64>,
+    /// Fall rate of the iteration's finished episodes.
+    pub falls: Vec<f64>,
+    /// Mean length of the iteration's finished episodes \[s\].
+    pub episode_length: Vec<f64>,
+    /// Correlation with the human reward, per iteration (when it was measured).
+    pub human_corr: Vec<f64>,
+}
+
+impl TrainingStats {
+    /// Reads a training's metrics.jsonl.
+    pub fn load(path: &Path) -> Result<TrainingStats, SearchError> {
+        let text = std::fs::read_to_string(path).map_err(io(path))?;
+        let mut s = TrainingStats::default();
+        for (n, line) in text.lines().enumerate() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let l: Line = serde_json::from_str(line).map_err(|e| SearchError::Io {
+                path: path.to_path_buf(),
+                reason: format!("line {}: {e}", n + 1),
+            })?;
+            let k = s.iterations.len();
+            for (name, v) in &l.reward_terms {
+                let series = s.components.entry(name.clone()).or_default();
+                series.resize(k, 0.0);
+                series.push(*v);
+            }
+            s.iterations.push(l.iteration);
+            s.env_steps = l.env_steps;
+            s.has_episodes.push(l.episodes > 0);
+            s.task_score.push(l.mean_speed);
+            s.success.push(l.success_rate);
+            s.falls.push(l.fall_rate);
+            s.episode_length.push(l.mean_episode_length_s);
+            s.human_corr.extend(l.human_corr);
+        }
+        let n = s.iterations.len();
+        s.components.values_mut().for_each(|v| v.resize(n, 0.0));
+        Ok(s)
+    }
+
+    /// Mean correlation with the human reward over training.
+    pub fn mean_human_corr(&self) -> Option<f64> {
+        (!self.human_corr.is_empty())
+            .then(|| self.human_corr.iter().sum::<f64>() / self.human_corr.len() as f64)
+    }
+
+    /// Correlation of `series` with success over the iterations that had episodes; with the task
+    /// score while the success rate stays constant (tiny budgets rarely see any success).
+    pub fn corr_with_success(&self, series: &[f64]) -> Option<f64> {
+        let keep = |v: &[f64]| -> Vec<f64> {
+            v.iter()
+                .zip(&self.has_episodes)
+                .filter(|(_, h)| **h)
+                .map(|(x, _)| *x)
+                .collect()
+        };
+        let x = keep(series);
+        pearson(&x, &keep(&self.success)).or_else(|| pearson(&x, &keep(&self.task_score)))
+    }
+}
+
+/// Pearson correlation; `None` when either side is constant or there are fewer than 3 points.
+pub fn pearson(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len().min(y.len());
+    if n < 3 {
+        return None;
+    }
+    let (mx, my) = (
+        x[..n].iter().sum::<f64>() / n as f64,
+        y[..n].iter().sum::<f64>() / n as f64,
+    );
+    let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (dx, dy) = (x[i] - mx, y[i] - my);
+        sxy += dx * dy;
+        sxx += dx * dx;
+        syy += dy * dy;
+    }
+    let r = sxy / (sxx * syy).sqrt();
+    (sxx > 1e-18 && syy > 1e-18 && r.is_finite()).then_some(r)
+}
+
+/// Held-out evaluation of the trained policy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation {
+    /// Episodes.
+    pub episodes: usize,
+    /// Mean forward speed \[m/s\] (the fitness).
+    pub mean_speed: f64,
+    /// Success rate.
+    pub success_rate: f64,
+    /// Fall rate.
+    pub fall_rate: f64,
+    /// Mean episode length \[s\].
+    pub episode_length_s: f64,
+}
+
+/// A candidate that failed, for the reflection.
+#[derive(Debug, Clone)]
+pub struct FailedCandidate {
+    /// Its id.
+    pub id: String,
+    /// Failure class.
+    pub class: String,
+    /// The message.
+    pub message: String,
+}
+
+fn sampled(v: &[f64], every: usize) -> Vec<f64> {
+    let every = every.max(1);
+    let mut out: Vec<f64> = v.iter().step_by(every).copied().collect();
+    if !v.is_empty() && (v.len() - 1) % every != 0 {
+        out.push(v[v.len() - 1]);
+    }
+    out
+}
+
+fn list(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x:.3e}")).collect();
+    format!("[{}]", items.join(", "))
+}
+
+fn stats(v: &[f64]) -> (f64, f64, f64) {
+    let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    (max, mean, min)
+}
+
+/// The STRIDE reflection: every component's series with max/mean/min and correlation with
+/// success, the task score, success and fall rates, episode lengths, the held evaluation, and the
+/// errors of this iteration's failed candidates.
+pub fn stride_feedback(
+    stats_: &TrainingStats,
+    eval: &Evaluation,
+    epoch_freq: u64,
+    failed: &[FailedCandidate],
+) -> String {
+    let mut t = String::new();
+    let every = epoch_freq as usize;
+    let _ = writeln!(
+        t,
+        "Training ran {} PPO iterations ({} environment steps). Each series below is sampled every {} iterations; component values are per-step means. `corr` is the component's correlation with the success rate over training (with the task score while the success rate stays constant).",
+        stats_.iterations.len(),
+        stats_.env_steps,
+        every
+    );
+    for (name, series) in &stats_.components {
+        let (max, mean, min) = stats(series);
+        let corr = stats_
+            .corr_with_success(series)
+            .map_or("n/a".to_string(), |r| format!("{r:.2}"));
+        let _ = writeln!(
+            t,
+            "component {name}: max {max:.3e} mean {mean:.3e} min {min:.3e} corr {corr}"
+        );
+        let _ = writeln!(t, "  series {}", list(&sampled(series, every)));
+    }
+    let _ = writeln!(
+        t,
+        "task_score (mean forward speed during training, m/s): {}",
+        list(&sampled(&stats_.task_score, every))
+    );
+    let _ = writeln!(
+        t,
+        "training success rate: {}",
+        list(&sampled(&stats_.success, every))
+    );
+    let _ = writeln!(
+        t,
+        "episode length (s): {}",
+        list(&sampled(&stats_.episode_length, every))
+    );
+    let _ = writeln!(
+        t,
+        "Held evaluation of the final policy on {} episodes:",
+        eval.episodes
+    );
+    let _ = writeln!(t, "mean_speed {:.4}", eval.mean_speed);
+    let _ = writeln!(t, "success_rate {:.4}", eval.success_rate);
+    let _ = writeln!(t, "fall_rate {:.4}", eval.fall_rate);
+    let _ = writeln!(t, "episode_length_s {:.3}", eval.episode_length_s);
+    if !failed.is_empty() {
+        let _ = writeln!(
+            t,
+            "Candidates of this iteration that failed (avoid these mistakes):"
+        );
+        for f in failed {
+            let msg: String = f.message.chars().take(600).collect();
+            let _ = writeln!(t, "- {} ({}): {}", f.id, f.class, msg.trim());
+        }
+    }
+    t
+}
+
+/// Eureka's policy feedback: each component's series with max/mean/min, the task score and the
+/// episode lengths, nothing else (no correlation, no fall rate, no errors of other candidates).
+pub fn eureka_feedback(stats_: &TrainingStats, eval: &Evaluation, epoch_freq: u64) -> String {
+    let mut t = String::new();
+    let every = epoch_freq as usize;
+    let _ = writeln!(
+        t,
+        "We trained a policy with the reward function above and logged each reward component and the global policy metrics every {every} iterations, with the maximum, mean and minimum seen:"
+    );
+    for (name, series) in &stats_.components {
+        let (max, mean, min) = stats(series);
+        let _ = writeln!(
+            t,
+            "component {name}: max {max:.3e} mean {mean:.3e} min {min:.3e}"
+        );
+        let _ = writeln!(t, "  series {}", list(&sampled(series, every)));
+    }
+    let (max, mean, min) = stats(&stats_.success);
+    let _ = writeln!(
+        t,
+        "task_score: {} max {max:.3} mean {mean:.3} min {min:.3}",
+        list(&sampled(&stats_.success, every))
+    );
+    let (max, mean, min) = stats(&stats_.episode_length);
+    let _ = writeln!(
+        t,
+        "episode_lengths: {} max {max:.3} mean {mean:.3} min {min:.3}",
+        list(&sampled(&stats_.episode_length, every))
+    );
+    let _ = writeln!(t, "success_rate {:.4}", eval.success_rate);
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn metrics(dir: &Path) -> std::path::PathBuf {
+        let p = dir.join("metrics.jsonl");
+        let mut text = String::new();
+        for i in 0..5 {
+            let speed = 0.1 * i as f64;
+            text.push_str(&serde_json::json!({
+                "iteration": i, "env_steps": 100 * (i + 1), "episodes": 4,
+                "reward_terms": {"speed": speed * 2.0, "alive": 1.0, "noise": [0.3, -0.1, 0.2, 0.0, 0.1][i]},
+                "mean_speed": speed, "success_rate": 0.0, "fall_rate": 0.5,
+                "mean_episode_length_s": 2.0 + i as f64, "human_corr": 0.5
+            }).to_string());
+            text.push('\n');
+        }
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn reflection_reads_back_through_the_proposer_parser() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = TrainingStats::load(&metrics(dir.path())).unwrap();
+        assert_eq!(s.iterations.len(), 5);
+        assert_eq!(s.mean_human_corr(), Some(0.5));
+        // Success is constant, so the correlation falls back to the task score.
+        assert!((s.corr_with_success(&s.components["speed"]).unwrap() - 1.0).abs() < 1e-9);
+        assert_eq!(s.corr_with_success(&s.components["alive"]), None);
+        let eval = Evaluation {
+            episodes: 8,
+            mean_speed: 0.4,
+            success_rate: 0.125,
+            fall_rate: 0.25,
+            episode_length_s: 6.0,
+        };
+        let failed = [FailedCandidate {
+            id: "flat/i0/s1a0".into(),
+            class: "compile".into(),
+            message: "error[E0425]: cannot find value `x`".into(),
+        }];
+        let text = stride_feedback(&s, &eval, 2, &failed);
+        let (comps, scalars) = stride_llm::parse_feedback(&text);
+        assert_eq!(comps.len(), 3);
+        let speed = comps.iter().find(|c| c.name == "speed").unwrap();
+        assert!((speed.max - 0.8).abs() < 1e-6 && (speed.min - 0.0).abs() < 1e-9);
+        assert!((speed.corr.unwrap() - 1.0).abs() < 0.01);
+        assert!(
+            comps
+                .iter()
+                .find(|c| c.name == "alive")
+                .unwrap()
+                .corr
+                .is_none()
+        );
+        assert_eq!(scalars["success_rate"], 0.125);
+        assert_eq!(scalars["fall_rate"], 0.25);
+        assert!(text.contains("E0425"));
+        // Sampled every 2 iterations: 0, 2, 4.
+        assert!(
+            text.contains("series [0.000e0, 4.000e-1, 8.000e-1]"),
+            "{text}"
+        );
+        let e = eureka_feedback(&s, &eval, 2);
+        assert!(!e.contains("corr") && !e.contains("E0425") && !e.contains("fall_rate"));
+        assert_eq!(stride_llm::parse_feedback(&e).0.len(), 3);
+    }
+
+    #[test]
+    fn pearson_is_exact_on_lines_and_undefined_on_constants() {
+        assert!((pearson(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]).unwrap() - 1.0).abs() < 1e-12);
+        assert!((pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]).unwrap() + 1.0).abs() < 1e-12);
+        assert_eq!(pearson(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]), None);
+        assert_eq!(pearson(&[1.0, 2.0], &[1.0, 2.0]), None);
+    }
+}

@@ -1,0 +1,30 @@
+//! The STRIDE search loop (the paper's Algorithm 1): an LLM writes K reward candidates per
+//! iteration; each is extracted, validated, compiled and smoke-tested, trained with PPO in a
+//! sandboxed worker process (J at a time), and scored with the ground-truth fitness on held
+//! evaluation episodes; the best so far is reflected on — every component's statistics, the task
+//! score, success, falls, correlations, the errors of failed candidates, a human's remarks — and
+//! the next iteration revises it. Failed candidates get a capped repair retry. A final stage
+//! trains the best reward longer with a command and terrain curriculum over R seeds. The Eureka
+//! baseline runs on the same budget and backend.
+//!
+//! Everything is recorded in a SQLite store and a run directory as it happens, so `--resume`
+//! after a crash or `kill -9` finishes without retraining finished candidates or asking the LLM
+//! again for recorded replies.
+#![warn(missing_docs)]
+
+mod config;
+mod error;
+mod events;
+pub mod feedback;
+mod search;
+mod store;
+mod summary;
+pub mod worker;
+
+pub use config::{BudgetConfig, LlmConfig, RunConfig};
+pub use error::SearchError;
+pub use events::{Event, Quiet, SearchObserver};
+pub use search::{CONFIG_FILE, resume, run};
+pub use store::{CandidateRecord, STORE_FILE, Status, Store};
+pub use summary::{Best, CandidateSummary, FinalSummary, IterationSummary, Scores, Summary};
+pub use worker::{TrainResult, Trained, WorkerJob, run_training};

@@ -1,0 +1,435 @@
+//! `summary.json`: a view of the run store, rebuilt and rewritten after every step so it is
+//! always current — per iteration the candidates and the best so far, the baselines, the final
+//! stage per terrain, and the scores (Max Success Score, code success rate, human-normalised
+//! score, the per-iteration success table).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::error::{SearchError, io};
+use crate::store::{CandidateRecord, Status, Store};
+
+/// One candidate as the summary shows it.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateSummary {
+    /// Id (also its folder under the run directory).
+    pub id: String,
+    /// `trained` or `failed` (`pending` while it is being worked on).
+    pub status: &'static str,
+    /// Failure class when failed.
+    pub failure_class: Option<String>,
+    /// Sample index.
+    pub sample: u32,
+    /// Repair attempt (0 = first reply).
+    pub attempt: u32,
+    /// Fitness: mean forward speed on held episodes \[m/s\].
+    pub fitness: Option<f64>,
+    /// Held success rate.
+    pub success_rate: Option<f64>,
+    /// Held fall rate.
+    pub fall_rate: Option<f64>,
+    /// Mean correlation with the human reward over training.
+    pub human_corr: Option<f64>,
+    /// Training wall time \[s\].
+    pub train_s: Option<f64>,
+}
+
+impl CandidateSummary {
+    fn of(c: &CandidateRecord) -> CandidateSummary {
+        CandidateSummary {
+            id: c.id.clone(),
+            status: match c.status {
+                Status::Trained => "trained",
+                Status::Failed | Status::Rejected => "failed",
+                Status::Checked => "pending",
+            },
+            failure_class: c.failure_class.clone(),
+            sample: c.sample,
+            attempt: c.attempt,
+            fitness: c.fitness,
+            success_rate: c.success_rate,
+            fall_rate: c.fall_rate,
+            human_corr: c.human_corr,
+            train_s: c.train_s,
+        }
+    }
+}
+
+/// The best candidate so far.
+#[derive(Debug, Clone, Serialize)]
+pub struct Best {
+    /// Its id.
+    pub id: String,
+    /// Its fitness \[m/s\].
+    pub fitness: f64,
+    /// Its held success rate.
+    pub success_rate: f64,
+}
+
+/// One search iteration.
+#[derive(Debug, Clone, Serialize)]
+pub struct IterationSummary {
+    /// Terrain.
+    pub terrain: String,
+    /// Iteration.
+    pub iteration: i64,
+    /// Its candidates, repairs included.
+    pub candidates: Vec<CandidateSummary>,
+    /// The best candidate up to and including this iteration.
+    pub best_so_far: Option<Best>,
+}
+
+/// The final stage on one terrain.
+#[derive(Debug, Clone, Serialize)]
+pub struct FinalSummary {
+    /// The reward that was trained.
+    pub reward: Option<String>,
+    /// One entry per seed.
+    pub seeds: Vec<CandidateSummary>,
+    /// Mean fitness over the seeds that trained \[m/s\].
+    pub mean_fitness: Option<f64>,
+    /// Mean success rate over the seeds that trained.
+    pub mean_success_rate: Option<f64>,
+    /// Best success rate over the seeds.
+    pub max_success_rate: Option<f64>,
+}
+
+/// Scores of one terrain.
+#[derive(Debug, Clone, Serialize)]
+pub struct Scores {
+    /// Highest held success rate of any searched reward (the paper's Max Success Score).
+    pub max_success_score: Option<f64>,
+    /// Highest fitness of any searched reward \[m/s\].
+    pub best_fitness: Option<f64>,
+    /// Share of LLM replies (repairs included) that trained.
+    pub code_success_rate: Option<f64>,
+    /// (best − sparse) / |human − sparse| fitness on the same budget.
+    pub human_normalised_score: Option<f64>,
+    /// Rows = iterations, columns = samples: held success rate of the sample's last attempt
+    /// (null = failed).
+    pub success_table: Vec<Vec<Option<f64>>>,
+    /// Mean correlation of the trained rewards with the human reward.
+    pub mean_human_corr: Option<f64>,
+}
+
+/// LLM use.
+#[derive(Debug, Clone, Serialize)]
+pub struct LlmUse {
+    /// Replies recorded.
+    pub replies: u64,
+    /// Input tokens.
+    pub input_tokens: u64,
+    /// Output tokens.
+    pub output_tokens: u64,
+    /// Cost \[USD\].
+    pub cost_usd: f64,
+}
+
+/// The whole summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// `stride` or `eureka`.
+    pub method: String,
+    /// The LLM backend's label.
+    pub backend: String,
+    /// Task name.
+    pub task: String,
+    /// Terrains searched.
+    pub terrains: Vec<String>,
+    /// The budget: iterations, samples, runs, jobs and the time/step budgets.
+    pub budget: serde_json::Value,
+    /// Wall time so far, summed over resumed sessions \[s\].
+    pub elapsed_s: f64,
+    /// What the run is doing.
+    pub stage: String,
+    /// Whether the run finished.
+    pub finished: bool,
+    /// LLM use.
+    pub llm: LlmUse,
+    /// Per terrain and iteration.
+    pub iterations: Vec<IterationSummary>,
+    /// Human and sparse baselines per terrain.
+    pub baselines: BTreeMap<String, BTreeMap<String, CandidateSummary>>,
+    /// Final stage per terrain.
+    #[serde(rename = "final")]
+    pub final_stage: BTreeMap<String, FinalSummary>,
+    /// Scores per terrain.
+    pub scores: BTreeMap<String, Scores>,
+}
+
+/// The better of two trained candidates: higher fitness, then higher success rate, then the
+/// earlier one.
+pub fn better(a: &CandidateRecord, b: &CandidateRecord) -> bool {
+    let key = |c: &CandidateRecord| (c.fitness.unwrap_or(f64::MIN), c.success_rate.unwrap_or(0.0));
+    let (ka, kb) = (key(a), key(b));
+    ka.0 > kb.0 || (ka.0 == kb.0 && ka.1 > kb.1)
+}
+
+/// The best trained candidate of `cands`.
+pub fn best_of<'a>(
+    cands: impl IntoIterator<Item = &'a CandidateRecord>,
+) -> Option<&'a CandidateRecord> {
+    let mut best: Option<&CandidateRecord> = None;
+    for c in cands {
+        if c.status == Status::Trained && best.is_none_or(|b| better(c, b)) {
+            best = Some(c);
+        }
+    }
+    best
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// What the summary needs besides the store.
+pub struct SummaryHead<'a> {
+    /// Run directory.
+    pub run_dir: &'a Path,
+    /// Method.
+    pub method: &'a str,
+    /// Backend label.
+    pub backend: &'a str,
+    /// Task name.
+    pub task: &'a str,
+    /// Terrains.
+    pub terrains: &'a [String],
+    /// Iterations planned.
+    pub iterations: u32,
+    /// Samples per iteration.
+    pub samples: u32,
+    /// The budget, as configured.
+    pub budget: serde_json::Value,
+}
+
+impl Summary {
+    /// Builds the summary from the store.
+    pub fn build(
+        head: &SummaryHead<'_>,
+        store: &Store,
+        elapsed_s: f64,
+        stage: &str,
+        finished: bool,
+    ) -> Result<Summary, SearchError> {
+        let (input_tokens, output_tokens, cost_usd) = store.usage()?;
+        let mut s = Summary {
+            run_dir: head.run_dir.to_path_buf(),
+            method: head.method.into(),
+            backend: head.backend.into(),
+            task: head.task.into(),
+            terrains: head.terrains.to_vec(),
+            budget: head.budget.clone(),
+            elapsed_s,
+            stage: stage.into(),
+            finished,
+            llm: LlmUse {
+                replies: store.reply_count()?,
+                input_tokens,
+                output_tokens,
+                cost_usd,
+            },
+            iterations: Vec::new(),
+            baselines: BTreeMap::new(),
+            final_stage: BTreeMap::new(),
+            scores: BTreeMap::new(),
+        };
+        for t in head.terrains {
+            let all = store.candidates(t)?;
+            let all = all.as_slice();
+            let of_kind = |k: &'static str| all.iter().filter(move |c| c.kind == k);
+            let mut base = BTreeMap::new();
+            for k in ["human", "sparse"] {
+                if let Some(c) = of_kind(k).next() {
+                    base.insert(k.to_string(), CandidateSummary::of(c));
+                }
+            }
+            let searched: Vec<&CandidateRecord> = all
+                .iter()
+                .filter(|c| c.kind == "llm" || c.kind == "init")
+                .collect();
+            let mut best: Option<&CandidateRecord> = best_of(of_kind("init"));
+            let mut table = Vec::new();
+            for it in 0..head.iterations as i64 {
+                let cands: Vec<&CandidateRecord> =
+                    of_kind("llm").filter(|c| c.iteration == it).collect();
+                if cands.is_empty() {
+                    continue;
+                }
+                if let Some(b) = best_of(cands.iter().copied())
+                    && best.is_none_or(|g| better(b, g))
+                {
+                    best = Some(b);
+                }
+                let row = (0..head.samples)
+                    .map(|k| {
+                        let last = cands
+                            .iter()
+                            .filter(|c| c.sample == k)
+                            .max_by_key(|c| c.attempt)?;
+                        (last.status == Status::Trained)
+                            .then_some(last.success_rate)
+                            .flatten()
+                    })
+                    .collect();
+                table.push(row);
+                s.iterations.push(IterationSummary {
+                    terrain: t.clone(),
+                    iteration: it,
+                    candidates: cands.iter().map(|c| CandidateSummary::of(c)).collect(),
+                    best_so_far: best.map(|b| Best {
+                        id: b.id.clone(),
+                        fitness: b.fitness.unwrap_or(0.0),
+                        success_rate: b.success_rate.unwrap_or(0.0),
+                    }),
+                });
+            }
+            let finals: Vec<&CandidateRecord> = of_kind("final").collect();
+            if !finals.is_empty() {
+                let trained: Vec<&&CandidateRecord> = finals
+                    .iter()
+                    .filter(|c| c.status == Status::Trained)
+                    .collect();
+                let fit: Vec<f64> = trained.iter().filter_map(|c| c.fitness).collect();
+                let suc: Vec<f64> = trained.iter().filter_map(|c| c.success_rate).collect();
+                s.final_stage.insert(
+                    t.clone(),
+                    FinalSummary {
+                        reward: best.map(|b| b.id.clone()),
+                        seeds: finals.iter().map(|c| CandidateSummary::of(c)).collect(),
+                        mean_fitness: mean(&fit),
+                        mean_success_rate: mean(&suc),
+                        max_success_rate: suc.iter().copied().reduce(f64::max),
+                    },
+                );
+            }
+            let llm: Vec<&CandidateRecord> =
+                of_kind("llm").filter(|c| c.status.is_final()).collect();
+            let trained_llm = llm.iter().filter(|c| c.status == Status::Trained).count();
+            let fitness_of = |k: &str| base.get(k).and_then(|c: &CandidateSummary| c.fitness);
+            let best_fitness = best.and_then(|b| b.fitness);
+            let hns = match (best_fitness, fitness_of("human"), fitness_of("sparse")) {
+                (Some(b), Some(h), Some(sp)) if (h - sp).abs() > 1e-6 => {
+                    Some((b - sp) / (h - sp).abs())
+                }
+                _ => None,
+            };
+            let corrs: Vec<f64> = searched.iter().filter_map(|c| c.human_corr).collect();
+            s.scores.insert(
+                t.clone(),
+                Scores {
+                    max_success_score: searched
+                        .iter()
+                        .filter(|c| c.status == Status::Trained)
+                        .filter_map(|c| c.success_rate)
+                        .reduce(f64::max),
+                    best_fitness,
+                    code_success_rate: (!llm.is_empty())
+                        .then(|| trained_llm as f64 / llm.len() as f64),
+                    human_normalised_score: hns,
+                    success_table: table,
+                    mean_human_corr: mean(&corrs),
+                },
+            );
+            if !base.is_empty() {
+                s.baselines.insert(t.clone(), base);
+            }
+        }
+        Ok(s)
+    }
+
+    /// Writes `dir/summary.json` atomically (a reader never sees half a file).
+    pub fn write(&self, dir: &Path) -> Result<(), SearchError> {
+        let tmp = dir.join(".summary.json.tmp");
+        let path = dir.join("summary.json");
+        let text = serde_json::to_vec_pretty(self).map_err(|e| SearchError::Io {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        std::fs::write(&tmp, text).map_err(io(&tmp))?;
+        std::fs::rename(&tmp, &path).map_err(io(&path))
+    }
+
+    /// The summary as a table for the terminal.
+    pub fn table(&self) -> String {
+        let pct = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:.0}%", 100.0 * x));
+        let num = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.3}"));
+        let mut out = format!(
+            "stride run — method {}, backend {}, task {}, {:.1} min\n",
+            self.method,
+            self.backend,
+            self.task,
+            self.elapsed_s / 60.0
+        );
+        for t in &self.terrains {
+            out.push_str(&format!("\n[{t}]\n"));
+            out.push_str(
+                "iter | candidates: fitness m/s (held success)            | best so far\n",
+            );
+            for it in self.iterations.iter().filter(|i| &i.terrain == t) {
+                let cells: Vec<String> = it
+                    .candidates
+                    .iter()
+                    .map(|c| match c.status {
+                        "trained" => format!("{} ({})", num(c.fitness), pct(c.success_rate)),
+                        _ => format!("✗{}", c.failure_class.as_deref().unwrap_or("?")),
+                    })
+                    .collect();
+                let best = it.best_so_far.as_ref().map_or("—".into(), |b| {
+                    format!(
+                        "{:.3} m/s ({}) {}",
+                        b.fitness,
+                        pct(Some(b.success_rate)),
+                        b.id
+                    )
+                });
+                out.push_str(&format!(
+                    "{:>4} | {:<48} | {best}\n",
+                    it.iteration,
+                    cells.join("  ")
+                ));
+            }
+            if let Some(b) = self.baselines.get(t) {
+                for (k, c) in b {
+                    out.push_str(&format!(
+                        "baseline {k}: fitness {} m/s, success {}\n",
+                        num(c.fitness),
+                        pct(c.success_rate)
+                    ));
+                }
+            }
+            if let Some(sc) = self.scores.get(t) {
+                out.push_str(&format!(
+                    "max success score {} | best fitness {} m/s | code success rate {} | human-normalised score {} | mean corr. with human reward {}\n",
+                    pct(sc.max_success_score),
+                    num(sc.best_fitness),
+                    pct(sc.code_success_rate),
+                    num(sc.human_normalised_score),
+                    num(sc.mean_human_corr)
+                ));
+            }
+            if let Some(f) = self.final_stage.get(t) {
+                out.push_str(&format!(
+                    "final ({} seed(s), reward {}): fitness {} m/s, success {} (best seed {})\n",
+                    f.seeds.len(),
+                    f.reward.as_deref().unwrap_or("—"),
+                    num(f.mean_fitness),
+                    pct(f.mean_success_rate),
+                    pct(f.max_success_rate)
+                ));
+            }
+        }
+        out.push_str(&format!(
+            "\nLLM: {} replies, {} + {} tokens, ${:.4}\nrun directory: {}\n",
+            self.llm.replies,
+            self.llm.input_tokens,
+            self.llm.output_tokens,
+            self.llm.cost_usd,
+            self.run_dir.display()
+        ));
+        out
+    }
+}

@@ -1,0 +1,189 @@
+//! Training one reward in a sandboxed worker process (`stride worker train --job FILE`): the job
+//! file in, JSON lines of progress on stdout, `result.json` out, and how the process ended
+//! classified into the failure taxonomy when it did not write a result.
+
+use std::io::{BufRead, BufReader, Read};
+use std::os::unix::process::ExitStatusExt;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use serde::{Deserialize, Serialize};
+use stride_reward::sandbox::{Limits, apply_limits, wait_with_deadline};
+use stride_reward::{Failure, FailureClass};
+use stride_rl::{TrainConfig, TrainSummary};
+use stride_sim::SimConfig;
+
+/// What a training worker is asked to do.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct WorkerJob {
+    /// Candidate reward source.
+    pub source: PathBuf,
+    /// Reward name recorded in checkpoints.
+    pub reward: String,
+    /// Robot folder (`None` = built-in).
+    pub robot: Option<PathBuf>,
+    /// Simulation settings.
+    pub sim: SimConfig,
+    /// Training settings.
+    pub train: TrainConfig,
+    /// Output folder.
+    pub out: PathBuf,
+}
+
+/// `out/result.json`, written by the worker (or by the orchestrator when the worker died).
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum TrainResult {
+    /// Training finished.
+    Trained {
+        /// Its summary.
+        summary: Trained,
+    },
+    /// Training failed.
+    Failed {
+        /// Why.
+        failure: Failure,
+    },
+}
+
+/// The parts of a [`TrainSummary`] the orchestrator needs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Trained {
+    /// Iterations run.
+    pub iterations: u64,
+    /// Environment steps.
+    pub env_steps: u64,
+    /// Wall time \[s\].
+    pub elapsed_s: f64,
+    /// Average number of cores the worker kept busy (CPU time ÷ wall time).
+    pub cores_busy: f64,
+    /// The final policy.
+    pub policy: PathBuf,
+}
+
+impl Trained {
+    /// From a training summary and the CPU seconds the training used.
+    pub fn new(s: TrainSummary, cpu_seconds: f64) -> Trained {
+        Trained {
+            iterations: s.iterations,
+            env_steps: s.env_steps,
+            elapsed_s: s.elapsed_s,
+            cores_busy: cpu_seconds / s.elapsed_s.max(1e-9),
+            policy: s.policy,
+        }
+    }
+}
+
+/// Extra wall time a worker gets beyond its training budget (start-up, compile from cache,
+/// the final checkpoint) before it is killed as timed out.
+pub const GRACE: Duration = Duration::from_secs(120);
+
+/// Limits of a training worker: the wall clock is the time budget plus [`GRACE`].
+pub fn train_limits(job: &WorkerJob) -> Limits {
+    let budget = job.train.max_minutes.map_or(24.0 * 3600.0, |m| m * 60.0);
+    let wall = Duration::from_secs_f64(budget) + GRACE;
+    Limits {
+        cpu_seconds: (wall.as_secs_f64() * job.train.threads as f64) as u64 + 60,
+        memory_bytes: 8 << 30,
+        wall,
+        max_file_bytes: 8 << 30,
+        max_files: 1024,
+    }
+}
+
+/// Runs `job` in a worker (`worker_exe worker train --job out/job.json`), calling `on_line` with
+/// each progress line (one JSON object per training iteration). Returns how training ended; the
+/// outer error is an I/O failure of the orchestrator itself. `result.json` always exists after.
+pub fn run_training(
+    worker_exe: &Path,
+    job: &WorkerJob,
+    on_line: &mut dyn FnMut(&str),
+) -> std::io::Result<Result<Trained, Failure>> {
+    std::fs::create_dir_all(&job.out)?;
+    let job_path = job.out.join("job.json");
+    std::fs::write(&job_path, serde_json::to_vec_pretty(job)?)?;
+    let result_path = job.out.join("result.json");
+    let _ = std::fs::remove_file(&result_path);
+    let limits = train_limits(job);
+    let mut cmd = Command::new(worker_exe);
+    cmd.args(["worker", "train", "--job"])
+        .arg(&job_path)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    apply_limits(&mut cmd, limits.clone());
+    let mut child = cmd.spawn()?;
+    let stdout = child.stdout.take().expect("stdout is piped");
+    let stderr = child.stderr.take().expect("stderr is piped");
+    let errors = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = stderr.take(64 * 1024).read_to_string(&mut s);
+        s
+    });
+    // The progress lines are read on this thread, which also owns the child: a worker dies with
+    // the thread that started it (PR_SET_PDEATHSIG), so that thread must outlive it.
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let deadline = std::time::Instant::now() + limits.wall;
+    let mut status = None;
+    loop {
+        while let Ok(line) = rx.try_recv() {
+            on_line(&line);
+        }
+        if let Some(st) = child.try_wait()? {
+            status = Some(st);
+            break;
+        }
+        if std::time::Instant::now() >= deadline {
+            // Kills the process group and reaps the child.
+            let _ = wait_with_deadline(&mut child, Duration::ZERO);
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let _ = reader.join();
+    for line in rx.try_iter() {
+        on_line(&line);
+    }
+    let stderr = errors.join().unwrap_or_default();
+    let result = std::fs::read(&result_path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<TrainResult>(&b).ok());
+    let failure = match (status, result) {
+        (Some(_), Some(TrainResult::Trained { summary })) => return Ok(Ok(summary)),
+        (Some(_), Some(TrainResult::Failed { failure })) => failure,
+        (None, _) => Failure::new(
+            FailureClass::TrainTimedOut,
+            format!(
+                "training ran past its {} s limit and was killed",
+                limits.wall.as_secs()
+            ),
+        ),
+        (Some(st), None) => {
+            if stderr.contains("memory allocation") || stderr.contains("capacity overflow") {
+                Failure::new(FailureClass::TrainOutOfMemory, "training ran out of memory")
+            } else {
+                let how = st
+                    .signal()
+                    .map_or(format!("{st}"), |s| format!("signal {s}"));
+                let tail: String = stderr.lines().rev().take(3).collect::<Vec<_>>().join(" | ");
+                Failure::new(
+                    FailureClass::TrainCrashed,
+                    format!("the training worker crashed ({how}): {tail}"),
+                )
+            }
+        }
+    };
+    let failed = TrainResult::Failed {
+        failure: failure.clone(),
+    };
+    std::fs::write(&result_path, serde_json::to_vec_pretty(&failed)?)?;
+    Ok(Err(failure))
+}
