@@ -36,7 +36,10 @@ pub struct PromptArgs {
 
 pub fn prompt(a: PromptArgs) -> Result<()> {
     let method: Method = a.method.parse()?;
-    let task = Task::load(&a.task)?;
+    let task = match Task::builtin(&a.task.to_string_lossy()) {
+        Some(t) if !a.task.exists() => t,
+        _ => Task::load(&a.task)?,
+    };
     let spec = match &a.robot {
         Some(d) => RobotSpec::load(d)?,
         None => RobotSpec::humanoid16(),

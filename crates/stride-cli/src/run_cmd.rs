@@ -16,7 +16,7 @@ pub struct RunArgs {
     /// Run settings file (TOML, the RunConfig fields); the flags below override it.
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
-    /// Task file [default: tasks/sprint.toml].
+    /// Task file, or a shipped task by name: sprint, walk [default: sprint].
     #[arg(long, value_name = "FILE")]
     task: Option<PathBuf>,
     /// Terrain: flat, wave, random-uniform, or all (each of the task's terrains in turn)

@@ -27,9 +27,26 @@ pub struct Task {
 impl Task {
     /// Reads and checks a task file.
     pub fn load(path: &Path) -> Result<Task, LlmError> {
-        let err = |m: String| LlmError::Config(format!("{}: {m}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot read: {e}")))?;
-        let t: Task = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| LlmError::Config(format!("{}: cannot read: {e}", path.display())))?;
+        Task::parse(&text, &path.display().to_string())
+    }
+
+    /// The shipped tasks by name (`walk`, `sprint`: the files in `tasks/`, built in so a run
+    /// works from any folder).
+    pub fn builtin(name: &str) -> Option<Task> {
+        let text = match name {
+            "walk" => include_str!("../../../tasks/walk.toml"),
+            "sprint" => include_str!("../../../tasks/sprint.toml"),
+            _ => return None,
+        };
+        Some(Task::parse(text, name).expect("shipped tasks are valid"))
+    }
+
+    /// Parses and checks task TOML; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Task, LlmError> {
+        let err = |m: String| LlmError::Config(format!("{origin}: {m}"));
+        let t: Task = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         if t.description.trim().is_empty() {
             return Err(err("description: must not be empty".into()));
         }

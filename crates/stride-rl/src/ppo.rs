@@ -77,6 +77,10 @@ pub struct UpdateStats {
     pub explained_variance: f64,
     /// Mean action standard deviation after the update.
     pub action_std: f64,
+    /// Minibatches skipped because their gradient was non-finite.
+    pub skipped_minibatches: u64,
+    /// Minibatches applied.
+    pub applied_minibatches: u64,
 }
 
 /// The learner: network, optimiser, learning rate.
@@ -171,6 +175,7 @@ impl Ppo {
                 let grad_norm = clip_grad_norm(&mut self.grads, c.max_grad_norm);
                 if !grad_norm.is_finite() {
                     // A non-finite gradient would poison every parameter; skip this minibatch.
+                    stats.skipped_minibatches += 1;
                     continue;
                 }
                 if c.schedule == LrSchedule::Adaptive {
@@ -194,6 +199,7 @@ impl Ppo {
             stats.loss = l;
             stats.grad_norm *= w;
         }
+        stats.applied_minibatches = count as u64;
         stats.learning_rate = self.lr as f64;
         stats.explained_variance = explained_variance;
         stats.action_std = self

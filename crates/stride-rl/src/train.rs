@@ -291,8 +291,14 @@ pub fn train(
         norm.normalize(&mut obs);
         ppo.net.act(&obs, ne, &mut mean, &mut value);
         let update = ppo.update(&mut buf, &value, &mut rng);
-        if !update.loss.loss.is_finite() || ppo.net.params().iter().any(|p| !p.is_finite()) {
-            let what = if update.loss.loss.is_finite() {
+        let no_finite_gradient = update.applied_minibatches == 0 && update.skipped_minibatches > 0;
+        if no_finite_gradient
+            || !update.loss.loss.is_finite()
+            || ppo.net.params().iter().any(|p| !p.is_finite())
+        {
+            let what = if no_finite_gradient {
+                "every gradient (the rewards overflow 32-bit floats)"
+            } else if update.loss.loss.is_finite() {
                 "the network parameters"
             } else {
                 "the loss"

@@ -17,7 +17,7 @@ use crate::error::SearchError;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RunConfig {
-    /// Task file. Default `tasks/sprint.toml`.
+    /// Task file, or the name of a shipped task (`sprint`, `walk`). Default `sprint`.
     pub task: PathBuf,
     /// Terrain to search on: one of the task's terrains, or `all` for each in turn. Default: the
     /// task's first terrain.
@@ -59,7 +59,7 @@ pub struct RunConfig {
 impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
-            task: PathBuf::from("tasks/sprint.toml"),
+            task: PathBuf::from("sprint"),
             terrain: None,
             method: "stride".into(),
             iterations: 3,
@@ -242,6 +242,17 @@ impl LlmConfig {
 }
 
 impl RunConfig {
+    /// The task: a shipped one by name, else the file.
+    pub fn load_task(&self) -> Result<stride_llm::Task, SearchError> {
+        let name = self.task.to_string_lossy();
+        if !self.task.exists()
+            && let Some(t) = stride_llm::Task::builtin(&name)
+        {
+            return Ok(t);
+        }
+        stride_llm::Task::load(&self.task).map_err(|e| SearchError::Setup(e.to_string()))
+    }
+
     /// Reads a config file.
     pub fn load(path: &Path) -> Result<RunConfig, SearchError> {
         let text = std::fs::read_to_string(path).map_err(|e| SearchError::Io {

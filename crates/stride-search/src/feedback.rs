@@ -158,7 +158,7 @@ pub struct FailedCandidate {
 fn sampled(v: &[f64], every: usize) -> Vec<f64> {
     let every = every.max(1);
     let mut out: Vec<f64> = v.iter().step_by(every).copied().collect();
-    if !v.is_empty() && (v.len() - 1) % every != 0 {
+    if !v.is_empty() && !(v.len() - 1).is_multiple_of(every) {
         out.push(v[v.len() - 1]);
     }
     out
@@ -284,12 +284,16 @@ mod tests {
         let mut text = String::new();
         for i in 0..5 {
             let speed = 0.1 * i as f64;
-            text.push_str(&serde_json::json!({
-                "iteration": i, "env_steps": 100 * (i + 1), "episodes": 4,
-                "reward_terms": {"speed": speed * 2.0, "alive": 1.0, "noise": [0.3, -0.1, 0.2, 0.0, 0.1][i]},
-                "mean_speed": speed, "success_rate": 0.0, "fall_rate": 0.5,
-                "mean_episode_length_s": 2.0 + i as f64, "human_corr": 0.5
-            }).to_string());
+            let noise = [0.3, -0.1, 0.2, 0.0, 0.1][i];
+            text.push_str(
+                &serde_json::json!({
+                    "iteration": i, "env_steps": 100 * (i + 1), "episodes": 4,
+                    "reward_terms": {"speed": speed * 2.0, "alive": 1.0, "noise": noise},
+                    "mean_speed": speed, "success_rate": 0.0, "fall_rate": 0.5,
+                    "mean_episode_length_s": 2.0 + i as f64, "human_corr": 0.5
+                })
+                .to_string(),
+            );
             text.push('\n');
         }
         std::fs::write(&p, text).unwrap();

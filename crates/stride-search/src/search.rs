@@ -11,7 +11,7 @@ use stride_llm::{
     ChatBackend, ChatReply, ChatRequest, Context, Message, Method, Role, Task, Templates,
 };
 use stride_reward::{Checker, Compiler, extract_reward, smoke_limits};
-use stride_rl::{Checkpoint, CurriculumConfig, EvalConfig, TrainConfig};
+use stride_rl::{Checkpoint, EvalConfig, TrainConfig};
 use stride_robot::RobotSpec;
 use stride_sim::{SimConfig, TerrainKind};
 
@@ -24,6 +24,9 @@ use crate::feedback::{
 use crate::store::{CandidateRecord, Status, Store};
 use crate::summary::{Summary, SummaryHead, best_of, better};
 use crate::worker::{WorkerJob, run_training};
+
+/// A sample's reply, or why the LLM gave none.
+type Answer = (u32, Result<ChatReply, String>);
 
 /// The run's resolved settings inside its directory.
 pub const CONFIG_FILE: &str = "run.toml";
@@ -50,14 +53,15 @@ pub fn run(
         });
     }
     absolutise(&mut cfg)?;
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let path = dir.join(CONFIG_FILE);
     let text = toml::to_string_pretty(&cfg).map_err(|e| SearchError::Config {
         field: "config".into(),
         reason: e.to_string(),
     })?;
+    // Every setting is checked before the run directory is made.
+    let runner = Runner::new(cfg, dir, worker_exe, observer)?;
+    let path = dir.join(CONFIG_FILE);
     std::fs::write(&path, text).map_err(io(&path))?;
-    Runner::new(cfg, dir, worker_exe, observer)?.go()
+    runner.go()
 }
 
 /// Continues the run in `dir` from its store.
@@ -87,7 +91,9 @@ fn absolutise(cfg: &mut RunConfig) -> Result<(), SearchError> {
         })?;
         Ok(())
     };
-    abs(&mut cfg.task, "task")?;
+    if cfg.task.exists() || stride_llm::Task::builtin(&cfg.task.to_string_lossy()).is_none() {
+        abs(&mut cfg.task, "task")?;
+    }
     for (p, f) in [
         (&mut cfg.robot, "robot"),
         (&mut cfg.init_reward, "init_reward"),
@@ -185,7 +191,7 @@ impl<'a> Runner<'a> {
         observer: &'a dyn SearchObserver,
     ) -> Result<Runner<'a>, SearchError> {
         let setup = |e: String| SearchError::Setup(e);
-        let task = Task::load(&cfg.task).map_err(|e| setup(e.to_string()))?;
+        let task = cfg.load_task()?;
         let spec = match &cfg.robot {
             Some(d) => RobotSpec::load(d).map_err(|e| setup(e.to_string()))?,
             None => RobotSpec::humanoid16(),
@@ -460,7 +466,7 @@ impl<'a> Runner<'a> {
         it: i64,
         attempt: u32,
         places: &[(u32, Vec<Message>)],
-    ) -> Result<Vec<(u32, Result<ChatReply, String>)>, SearchError> {
+    ) -> Result<Vec<Answer>, SearchError> {
         let answers = parallel(self.cfg.llm.concurrency, places, |(sample, messages)| {
             let id = candidate_id(t, it, *sample, attempt);
             if let Some(r) = self.store.reply(t, it, *sample, attempt)? {
@@ -489,10 +495,8 @@ impl<'a> Runner<'a> {
         let answers: Vec<(u32, Result<ChatReply, String>)> =
             answers.into_iter().collect::<Result<_, SearchError>>()?;
         if attempt == 0
-            && !answers.is_empty()
-            && let Some((_, Err(e))) = answers
-                .iter()
-                .find(|_| answers.iter().all(|(_, r)| r.is_err()))
+            && answers.iter().all(|(_, r)| r.is_err())
+            && let Some((_, Err(e))) = answers.first()
         {
             // Nothing came back: stop here; `--resume` asks again.
             return Err(SearchError::Llm(format!(
@@ -747,12 +751,7 @@ impl<'a> Runner<'a> {
                 train.max_minutes = Some(b.final_minutes);
                 train.total_steps = b.final_steps;
                 train.seed = self.cfg.seed + 1 + r as u64;
-                train.curriculum = Some(
-                    train
-                        .curriculum
-                        .clone()
-                        .unwrap_or_else(CurriculumConfig::default),
-                );
+                train.curriculum = Some(train.curriculum.clone().unwrap_or_default());
             }
         }
         let job = WorkerJob {

@@ -1,0 +1,605 @@
+//! `stride run` end to end with tiny budgets: replies served by a real HTTP server on 127.0.0.1
+//! (good ones and ones that fail to extract, compile and train, plus their repairs), a run killed
+//! with SIGKILL mid-iteration and resumed, the Eureka baseline, human initialisation and
+//! interactive feedback.
+
+mod common;
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+use stride_search::Store;
+
+const GOOD: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    let _ = p;
+    let mut r = t.add(\"alive\", 0.5);
+    r += t.add(\"forward\", 2.0 * s.base_lin_vel_world[0].clamp(-1.0, 3.0));
+    r += t.add(\"upright\", -1.0 * (s.projected_gravity[0].powi(2) + s.projected_gravity[1].powi(2)));
+    r
+}";
+
+const GOOD_REPAIRED: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    let _ = p;
+    let mut r = t.add(\"alive\", 1.0);
+    r += t.add(\"forward\", 1.5 * s.base_lin_vel_world[0].clamp(-1.0, 3.0));
+    r
+}";
+
+/// Passes the smoke test (whose states carry the default 1 m/s command) but returns 1e300 (beyond f32) under
+/// the sprint task's 2.5 m/s command: training diverges.
+const DIVERGES: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    let _ = p;
+    if s.command[0] > 2.0 { t.add(\"boom\", 1.0e300) } else { t.add(\"boom\", 1.0) }
+}";
+
+const COMPILE_ERROR: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    let _ = (p, t);
+    s.base_height + undefined_speed
+}";
+
+fn fenced(code: &str) -> String {
+    format!("Here is the reward.\n\n```rust\n{code}\n```\n")
+}
+
+/// What the test server saw.
+#[derive(Default)]
+struct Log {
+    requests: Vec<Value>,
+}
+
+/// An OpenAI-compatible server: the first replies of the first iteration come from `first` in
+/// arrival order; a repair request gets GOOD_REPAIRED; anything else gets GOOD.
+fn server(first: Vec<String>) -> (String, Arc<Mutex<Log>>) {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let log = Arc::new(Mutex::new(Log::default()));
+    let seen = log.clone();
+    let first = Arc::new(Mutex::new(first.into_iter()));
+    std::thread::spawn(move || {
+        for stream in listener.incoming() {
+            let Ok(stream) = stream else { return };
+            let (seen, first) = (seen.clone(), first.clone());
+            std::thread::spawn(move || {
+                let mut reader = BufReader::new(stream.try_clone().unwrap());
+                let mut line = String::new();
+                if reader.read_line(&mut line).is_err() || line.is_empty() {
+                    return;
+                }
+                let mut len = 0;
+                loop {
+                    let mut h = String::new();
+                    reader.read_line(&mut h).unwrap();
+                    let h = h.trim_end();
+                    if h.is_empty() {
+                        break;
+                    }
+                    if let Some((k, v)) = h.split_once(':')
+                        && k.eq_ignore_ascii_case("content-length")
+                    {
+                        len = v.trim().parse().unwrap();
+                    }
+                }
+                let mut body = vec![0; len];
+                reader.read_exact(&mut body).unwrap();
+                let req: Value = serde_json::from_slice(&body).unwrap();
+                let msgs = req["messages"].as_array().unwrap();
+                let last = msgs.last().unwrap()["content"]
+                    .as_str()
+                    .unwrap()
+                    .to_string();
+                let assistants = msgs.iter().filter(|m| m["role"] == "assistant").count();
+                let text = if last.starts_with("The reward function above failed") {
+                    fenced(GOOD_REPAIRED)
+                } else if assistants == 0 {
+                    first.lock().unwrap().next().unwrap_or_else(|| fenced(GOOD))
+                } else {
+                    fenced(GOOD)
+                };
+                seen.lock().unwrap().requests.push(req);
+                let reply = serde_json::json!({
+                    "choices": [{"message": {"role": "assistant", "content": text}, "finish_reason": "stop"}],
+                    "usage": {"prompt_tokens": 1000, "completion_tokens": 100}
+                })
+                .to_string();
+                let mut s = stream;
+                let _ = write!(
+                    s,
+                    "HTTP/1.1 200 OK\r\ncontent-type: application/json\r\ncontent-length: {}\r\nconnection: close\r\n\r\n{reply}",
+                    reply.len()
+                );
+            });
+        }
+    });
+    (format!("http://{addr}/v1"), log)
+}
+
+/// A run config: tiny networks and budgets, one request at a time (a deterministic order).
+fn tiny(dir: &Path, steps: u64) -> Vec<String> {
+    let train = common::tiny_train_config(dir);
+    let cfg = dir.join("run.toml");
+    std::fs::write(&cfg, "[llm]\nconcurrency = 1\n").unwrap();
+    [
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--train-config",
+        train.to_str().unwrap(),
+        "--candidate-steps",
+        &steps.to_string(),
+        "--final-steps",
+        "256",
+        "--eval-episodes",
+        "4",
+        "--quiet",
+        "--json",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+fn http_args(base: &str) -> Vec<String> {
+    [
+        "--llm",
+        "openai",
+        "--llm-url",
+        base,
+        "--llm-model",
+        "test-model",
+        "--llm-key-env",
+        "",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+fn stride(args: &[String]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(args)
+        .output()
+        .expect("run stride")
+}
+
+fn summary(dir: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+fn candidates(s: &Value, iteration: i64) -> Vec<Value> {
+    s["iterations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|i| i["iteration"] == iteration)
+        .map(|i| i["candidates"].as_array().unwrap().clone())
+        .unwrap_or_default()
+}
+
+fn ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "stride run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn recorded_replies_with_failures_repairs_reflection_and_final_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let (base, log) = server(vec![
+        fenced(GOOD),
+        "I would reward forward speed and penalise falls, weighting speed most.".into(),
+        fenced(COMPILE_ERROR),
+        fenced(DIVERGES),
+    ]);
+    let mut args = tiny(dir.path(), 512);
+    args.extend(http_args(&base));
+    args.extend(
+        [
+            "--iterations",
+            "2",
+            "--samples",
+            "4",
+            "--runs",
+            "1",
+            "--out",
+            run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    let out = stride(&args);
+    ok(&out);
+    let s = summary(&run);
+    assert_eq!(s["finished"], true);
+    assert_eq!(s["method"], "stride");
+    assert!(
+        s["backend"].as_str().unwrap().contains("test-model"),
+        "{}",
+        s["backend"]
+    );
+
+    // Iteration 0: one good reply, three failures of different kinds, each repaired once.
+    let it0 = candidates(&s, 0);
+    let first: Vec<&Value> = it0.iter().filter(|c| c["attempt"] == 0).collect();
+    let class = |k: u64| first.iter().find(|c| c["sample"] == k).unwrap()["failure_class"].clone();
+    assert_eq!(first.len(), 4);
+    assert_eq!(first[0]["status"], "trained");
+    assert_eq!(class(1), "extract");
+    assert_eq!(class(2), "compile");
+    assert_eq!(class(3), "train_diverged");
+    let repairs: Vec<&Value> = it0.iter().filter(|c| c["attempt"] == 1).collect();
+    assert_eq!(repairs.len(), 3);
+    assert!(
+        repairs.iter().all(|c| c["status"] == "trained"),
+        "{repairs:?}"
+    );
+    for c in it0.iter().filter(|c| c["status"] == "trained") {
+        assert!(c["fitness"].as_f64().unwrap().is_finite());
+        assert!(c["human_corr"].is_number(), "{c}");
+    }
+    assert_eq!(candidates(&s, 1).len(), 4);
+    let best = &s["iterations"][1]["best_so_far"];
+    assert!(best["id"].as_str().unwrap().starts_with("flat/i"), "{best}");
+    let sc = &s["scores"]["flat"];
+    assert!(
+        (sc["code_success_rate"].as_f64().unwrap() - 8.0 / 11.0).abs() < 1e-9,
+        "{sc}"
+    );
+    assert_eq!(sc["success_table"].as_array().unwrap().len(), 2);
+    assert!(sc["human_normalised_score"].is_number() || sc["human_normalised_score"].is_null());
+    assert!(s["baselines"]["flat"]["human"]["fitness"].is_number());
+    assert!(s["baselines"]["flat"]["sparse"]["fitness"].is_number());
+    let fin = &s["final"]["flat"];
+    assert_eq!(fin["seeds"][0]["status"], "trained", "{fin}");
+    assert_eq!(fin["reward"], best["id"]);
+
+    // 4 first replies + 3 repairs + 4 in iteration 1, each asked exactly once.
+    let reqs = log.lock().unwrap().requests.clone();
+    assert_eq!(reqs.len(), 11);
+    assert_eq!(s["llm"]["replies"], 11);
+    assert_eq!(s["llm"]["input_tokens"], 11_000);
+    assert!(reqs.iter().all(|r| r["model"] == "test-model"));
+    let repair = reqs
+        .iter()
+        .map(|r| {
+            r["messages"].as_array().unwrap().last().unwrap()["content"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
+        .find(|c| c.contains("(compile)"))
+        .expect("a repair request for the compile error");
+    assert!(repair.contains("undefined_speed"), "{repair}");
+    // Iteration 1 reflects on the best of iteration 0, with statistics and the failures.
+    let reflection = reqs[7]["messages"].as_array().unwrap();
+    assert_eq!(reflection.len(), 4);
+    let text = reflection[3]["content"].as_str().unwrap();
+    for needle in [
+        "component forward:",
+        "corr",
+        "success_rate",
+        "fall_rate",
+        "train_diverged",
+        "(extract)",
+    ] {
+        assert!(
+            text.contains(needle),
+            "reflection lacks `{needle}`:\n{text}"
+        );
+    }
+    // The run directory keeps every artefact, and the store agrees with the summary.
+    for f in [
+        "prompt.json",
+        "reply.md",
+        "reward.rs",
+        "verdict.json",
+        "eval.json",
+        "train/metrics.jsonl",
+        "train/policy.json",
+    ] {
+        assert!(run.join("flat/i0/s0a0").join(f).exists(), "missing {f}");
+    }
+    assert!(run.join("flat/i0/feedback.md").exists());
+    let store = Store::open(&run).unwrap();
+    assert_eq!(store.reply_count().unwrap(), 11);
+    assert_eq!(store.training_starts("flat/i0/s3a0").unwrap(), 1);
+    assert_eq!(store.training_starts("flat/i0/s1a0").unwrap(), 0);
+    // The table names the run directory.
+    let out = stride(&[
+        "run".into(),
+        "--resume".into(),
+        run.to_str().unwrap().into(),
+        "--quiet".into(),
+    ]);
+    ok(&out);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("max success score") && table.contains(run.to_str().unwrap()),
+        "{table}"
+    );
+    // Resuming a finished run asks nothing and trains nothing.
+    assert_eq!(log.lock().unwrap().requests.len(), 11);
+    assert_eq!(store.training_starts("flat/i0/s0a0").unwrap(), 1);
+}
+
+#[test]
+fn a_run_killed_mid_iteration_resumes_without_retraining_or_reasking() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let (base, log) = server(Vec::new());
+    let mut args = tiny(dir.path(), 6144);
+    args.extend(http_args(&base));
+    args.extend(
+        [
+            "--iterations",
+            "2",
+            "--samples",
+            "3",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--out",
+            run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Kill as soon as the first candidate has trained, while the others are in flight.
+    let t0 = Instant::now();
+    let trained_before: Vec<String> = loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "no candidate trained"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed"
+        );
+        if let Ok(b) = std::fs::read(run.join("summary.json"))
+            && let Ok(s) = serde_json::from_slice::<Value>(&b)
+        {
+            let done: Vec<String> = s["iterations"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .flat_map(|i| i["candidates"].as_array().unwrap().clone())
+                .filter(|c| c["status"] == "trained")
+                .map(|c| c["id"].as_str().unwrap().to_string())
+                .collect();
+            if !done.is_empty() {
+                child.kill().unwrap(); // SIGKILL
+                child.wait().unwrap();
+                break done;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(summary(&run)["finished"], false);
+    let asked_before = log.lock().unwrap().requests.len();
+    assert!(asked_before >= 1);
+
+    let out = stride(&[
+        "run".into(),
+        "--resume".into(),
+        run.to_str().unwrap().into(),
+        "--quiet".into(),
+        "--json".into(),
+    ]);
+    ok(&out);
+    let s = summary(&run);
+    assert_eq!(s["finished"], true);
+    assert_eq!(candidates(&s, 0).len(), 3);
+    assert_eq!(candidates(&s, 1).len(), 3);
+    let store = Store::open(&run).unwrap();
+    for id in &trained_before {
+        assert_eq!(
+            store.training_starts(id).unwrap(),
+            1,
+            "{id} was trained again"
+        );
+    }
+    // Every reply was asked once: what the server saw is what the store holds.
+    let asked = log.lock().unwrap().requests.len() as u64;
+    assert_eq!(asked, store.reply_count().unwrap());
+    assert_eq!(asked, 6);
+    // Nothing of the killed process is left writing: a second resume changes nothing.
+    let before = std::fs::read(run.join("summary.json")).unwrap();
+    ok(&stride(&[
+        "run".into(),
+        "--resume".into(),
+        run.to_str().unwrap().into(),
+        "--quiet".into(),
+    ]));
+    let after: Value =
+        serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
+    let before: Value = serde_json::from_slice(&before).unwrap();
+    assert_eq!(after["iterations"], before["iterations"]);
+}
+
+#[test]
+fn eureka_baseline_runs_the_same_pipeline_with_its_own_prompts_and_feedback() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = tiny(dir.path(), 512);
+    args.extend(
+        [
+            "--method",
+            "eureka",
+            "--iterations",
+            "2",
+            "--samples",
+            "2",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--out",
+            run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    ok(&stride(&args));
+    let s = summary(&run);
+    assert_eq!(s["method"], "eureka");
+    assert_eq!(s["backend"], "offline-proposer");
+    assert_eq!(candidates(&s, 1).len(), 2);
+    let prompt: Value =
+        serde_json::from_slice(&std::fs::read(run.join("flat/i1/s0a0/prompt.json")).unwrap())
+            .unwrap();
+    let reflection = prompt.as_array().unwrap().last().unwrap()["content"]
+        .as_str()
+        .unwrap();
+    assert!(
+        reflection.contains("Study the policy feedback"),
+        "{reflection}"
+    );
+    assert!(
+        reflection.contains("task_score") && !reflection.contains("corr"),
+        "{reflection}"
+    );
+    // The same iteration-1 conversation under STRIDE carries its own guidelines and correlations.
+    let stride_run = dir.path().join("stride");
+    let mut args = tiny(dir.path(), 512);
+    args.extend(
+        [
+            "--iterations",
+            "2",
+            "--samples",
+            "2",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--out",
+            stride_run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    ok(&stride(&args));
+    let prompt: Value = serde_json::from_slice(
+        &std::fs::read(stride_run.join("flat/i1/s0a0/prompt.json")).unwrap(),
+    )
+    .unwrap();
+    let reflection = prompt.as_array().unwrap().last().unwrap()["content"]
+        .as_str()
+        .unwrap();
+    assert!(reflection.contains("corr") && !reflection.contains("Study the policy feedback"));
+}
+
+#[test]
+fn human_initialisation_and_interactive_feedback_reach_the_llm() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let init: PathBuf = [
+        env!("CARGO_MANIFEST_DIR"),
+        "..",
+        "..",
+        "rewards",
+        "human.rs",
+    ]
+    .iter()
+    .collect();
+    let mut args = tiny(dir.path(), 512);
+    args.extend(
+        [
+            "--iterations",
+            "2",
+            "--samples",
+            "1",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--interactive",
+            "--init-reward",
+            init.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(&args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(b"keep the torso upright\nswing the arms more\nthanks\n")
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    ok(&out);
+    let s = summary(&run);
+    assert_eq!(s["finished"], true);
+    // Iteration 0 revises the human reward with the first remark...
+    let p0: Value =
+        serde_json::from_slice(&std::fs::read(run.join("flat/i0/s0a0/prompt.json")).unwrap())
+            .unwrap();
+    let m0 = p0.as_array().unwrap();
+    assert_eq!(m0.len(), 4);
+    assert!(
+        m0[2]["content"]
+            .as_str()
+            .unwrap()
+            .contains("fn compute_reward")
+    );
+    assert!(
+        m0[3]["content"]
+            .as_str()
+            .unwrap()
+            .contains("keep the torso upright")
+    );
+    // ...and iteration 1 carries the second.
+    let p1: Value =
+        serde_json::from_slice(&std::fs::read(run.join("flat/i1/s0a0/prompt.json")).unwrap())
+            .unwrap();
+    let last = p1.as_array().unwrap().last().unwrap()["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        last.contains("swing the arms more") && !last.contains("keep the torso upright"),
+        "{last}"
+    );
+}
+
+#[test]
+fn run_errors_name_the_setting() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = out.to_str().unwrap();
+    common::fails_with(&["run", "--method", "greedy", "--out", o], "method");
+    common::fails_with(&["run", "--samples", "0", "--out", o], "samples");
+    common::fails_with(
+        &["run", "--task", "no/such/task.toml", "--out", o],
+        "no/such/task.toml",
+    );
+    common::fails_with(&["run", "--terrain", "lava", "--out", o], "terrain");
+    common::fails_with(&["run", "--llm", "telepathy", "--out", o], "telepathy");
+    common::fails_with(
+        &["run", "--llm", "replay:/no/such/dir", "--out", o],
+        "/no/such/dir",
+    );
+    common::fails_with(
+        &["run", "--resume", dir.path().to_str().unwrap()],
+        "no run here",
+    );
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(&cfg, "iterations = \"many\"\n").unwrap();
+    common::fails_with(
+        &["run", "--config", cfg.to_str().unwrap(), "--out", o],
+        "bad.toml",
+    );
+}
