@@ -71,7 +71,7 @@ pub struct RunArgs {
     /// Environment steps per candidate (whichever budget ends first).
     #[arg(long, value_name = "N")]
     candidate_steps: Option<u64>,
-    /// Minutes of each final training [default: 4].
+    /// Minutes of each final training [default: 5].
     #[arg(long, value_name = "M")]
     final_minutes: Option<f64>,
     /// Environment steps of each final training.

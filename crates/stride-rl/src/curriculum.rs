@@ -1,22 +1,27 @@
-//! A training curriculum in the legged_gym manner: the forward speed command widens linearly from
-//! an easy range to the configured one, and each environment's terrain level moves up after an
-//! episode that kept up with its command and down after a fall.
+//! A training curriculum in the legged_gym manner: the forward speed command starts easy and is
+//! raised a step each iteration in which the policy kept up with it, up to the configured range;
+//! each environment's terrain level moves up after an episode that kept up with its command and
+//! down after a fall.
 
 use serde::{Deserialize, Serialize};
 use stride_sim::{EpisodeSummary, VecEnv};
 
 use crate::config::check;
 use crate::error::RlError;
+use crate::fitness::FitnessStats;
 
 /// Curriculum settings (`[curriculum]` in a training config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CurriculumConfig {
-    /// Upper end of the forward command range at the start \[m/s\]; it grows linearly to the
+    /// Upper end of the forward command range at the start \[m/s\]; it grows toward the
     /// configured `sim.command.lin_vel_x` upper end. Default 0.8.
     pub command_start: f64,
-    /// Share of the training budget over which the command range grows. Default 0.6.
-    pub command_ramp: f64,
+    /// How much the upper end grows after an iteration that kept up \[m/s\]. Default 0.01.
+    pub command_step: f64,
+    /// An iteration keeps up when its finished episodes averaged at least this share of the
+    /// current upper command. Default 0.8.
+    pub follow_share: f64,
     /// Move environments between terrain levels by how well they did. Default true.
     pub terrain_levels: bool,
     /// An episode promotes its environment when it covered at least this share of the distance
@@ -28,7 +33,8 @@ impl Default for CurriculumConfig {
     fn default() -> Self {
         CurriculumConfig {
             command_start: 0.8,
-            command_ramp: 0.6,
+            command_step: 0.01,
+            follow_share: 0.8,
             terrain_levels: true,
             promote_share: 0.5,
         }
@@ -39,17 +45,10 @@ impl CurriculumConfig {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), RlError> {
         check("curriculum.command_start", self.command_start, 0.0, 20.0)?;
-        check("curriculum.command_ramp", self.command_ramp, 1e-3, 1.0)?;
+        check("curriculum.command_step", self.command_step, 0.0, 10.0)?;
+        check("curriculum.follow_share", self.follow_share, 0.0, 10.0)?;
         check("curriculum.promote_share", self.promote_share, 0.0, 10.0)?;
         Ok(())
-    }
-
-    /// The forward command range at `fraction` of training, given the configured final range.
-    pub fn command_range(&self, fraction: f64, target: [f64; 2]) -> [f64; 2] {
-        let t = (fraction / self.command_ramp).clamp(0.0, 1.0);
-        let start = self.command_start.min(target[1]);
-        let hi = start + (target[1] - start) * t;
-        [target[0].min(hi), hi]
     }
 }
 
@@ -57,6 +56,7 @@ impl CurriculumConfig {
 pub struct Curriculum {
     cfg: CurriculumConfig,
     target: [f64; 2],
+    hi: f64,
     commands: Vec<f64>,
 }
 
@@ -64,28 +64,35 @@ impl Curriculum {
     /// A curriculum for `venv`, whose model's command range is the final one.
     pub fn new(cfg: CurriculumConfig, venv: &mut VecEnv) -> Curriculum {
         let target = venv.model().sim.command.lin_vel_x;
-        let range = cfg.command_range(0.0, target);
+        let hi = cfg.command_start.min(target[1]);
+        let c = Curriculum {
+            cfg,
+            target,
+            hi,
+            commands: Vec::new(),
+        };
         for e in venv.envs_mut() {
-            e.set_command_x(Some(range));
+            e.set_command_x(Some(c.range()));
             e.set_level(0);
         }
         venv.reset_all();
-        let commands = venv.envs().iter().map(|e| e.state().command[0]).collect();
         Curriculum {
-            cfg,
-            target,
-            commands,
+            commands: venv.envs().iter().map(|e| e.state().command[0]).collect(),
+            ..c
         }
     }
 
-    /// The command range at `fraction` of training.
-    pub fn range(&self, fraction: f64) -> [f64; 2] {
-        self.cfg.command_range(fraction, self.target)
+    /// The forward command range now.
+    pub fn range(&self) -> [f64; 2] {
+        [self.target[0].min(self.hi), self.hi]
     }
 
-    /// Sets the command range for `fraction` of training.
-    pub fn advance(&self, fraction: f64, venv: &mut VecEnv) {
-        let range = self.range(fraction);
+    /// Raises the command a step if the last iteration's finished episodes kept up with it.
+    pub fn advance(&mut self, last: &FitnessStats, venv: &mut VecEnv) {
+        if last.episodes > 0 && last.mean_speed >= self.cfg.follow_share * self.hi {
+            self.hi = (self.hi + self.cfg.command_step).min(self.target[1]);
+        }
+        let range = self.range();
         for e in venv.envs_mut() {
             e.set_command_x(Some(range));
         }
@@ -121,19 +128,36 @@ impl Curriculum {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use stride_robot::RobotSpec;
+    use stride_sim::{SimConfig, SimModel};
 
     #[test]
-    fn command_range_grows_to_the_target() {
-        let c = CurriculumConfig {
+    fn command_rises_only_while_the_policy_keeps_up() {
+        let mut sim = SimConfig::default();
+        sim.command.lin_vel_x = [2.5, 2.5];
+        let model = SimModel::new(RobotSpec::humanoid16(), sim).unwrap();
+        let mut venv = VecEnv::new(model, 2, 1, 0).unwrap();
+        let cfg = CurriculumConfig {
             command_start: 0.5,
-            command_ramp: 0.5,
+            command_step: 0.5,
             ..Default::default()
         };
-        assert_eq!(c.command_range(0.0, [0.0, 2.5]), [0.0, 0.5]);
-        assert!((c.command_range(0.25, [0.0, 2.5])[1] - 1.5).abs() < 1e-12);
-        assert_eq!(c.command_range(0.9, [0.0, 2.5]), [0.0, 2.5]);
-        // A fixed command [2.5, 2.5] starts at the easy speed and widens upward.
-        assert_eq!(c.command_range(0.0, [2.5, 2.5]), [0.5, 0.5]);
-        assert_eq!(c.command_range(1.0, [2.5, 2.5]), [2.5, 2.5]);
+        let mut c = Curriculum::new(cfg, &mut venv);
+        assert_eq!(c.range(), [0.5, 0.5]);
+        assert_eq!(venv.envs()[0].state().command[0], 0.5);
+        let ran = |v: f64| FitnessStats {
+            episodes: 4,
+            mean_speed: v,
+            ..Default::default()
+        };
+        c.advance(&ran(0.3), &mut venv); // 0.3 < 0.8 × 0.5: holds
+        assert_eq!(c.range(), [0.5, 0.5]);
+        c.advance(&FitnessStats::default(), &mut venv); // no episodes: holds
+        assert_eq!(c.range(), [0.5, 0.5]);
+        for _ in 0..10 {
+            let hi = c.range()[1];
+            c.advance(&ran(hi), &mut venv);
+        }
+        assert_eq!(c.range(), [2.5, 2.5]);
     }
 }

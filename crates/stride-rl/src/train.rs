@@ -177,7 +177,7 @@ pub fn train(
     let start = Instant::now();
     let (mut env_steps, mut iteration) = (0u64, 0u64);
     let mut success_rate = 0.0;
-    let mut last = None;
+    let mut last: Option<IterationMetrics> = None;
     let episode_length = model.sim.episode_length;
     let mut curriculum = cfg
         .curriculum
@@ -212,8 +212,8 @@ pub fn train(
             break;
         }
         let t_iter = Instant::now();
-        if let Some(c) = &curriculum {
-            c.advance(fraction, &mut venv);
+        if let (Some(c), Some(l)) = (&mut curriculum, &last) {
+            c.advance(&l.fitness, &mut venv);
         }
         let progress = Progress {
             fraction,
@@ -335,7 +335,7 @@ pub fn train(
             update,
             progress: progress_of(env_steps),
             command_max: match &curriculum {
-                Some(c) => c.range(fraction)[1],
+                Some(c) => c.range()[1],
                 None => model.sim.command.lin_vel_x[1],
             },
             terrain_level: Curriculum::mean_level(&venv),

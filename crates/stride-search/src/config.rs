@@ -90,7 +90,7 @@ pub struct BudgetConfig {
     /// Environment steps of one candidate's training (whichever ends first; a step budget makes
     /// trainings reproducible). Default 1e9.
     pub candidate_steps: u64,
-    /// Wall time of each final training \[min\]. Default 4.0.
+    /// Wall time of each final training \[min\]. Default 5.0.
     pub final_minutes: f64,
     /// Environment steps of each final training. Default 1e10.
     pub final_steps: u64,
@@ -112,7 +112,7 @@ impl Default for BudgetConfig {
         BudgetConfig {
             candidate_minutes: 1.0,
             candidate_steps: 1_000_000_000,
-            final_minutes: 4.0,
+            final_minutes: 5.0,
             final_steps: 10_000_000_000,
             eval_episodes: 32,
             epoch_freq: 10,

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
@@ -105,6 +105,39 @@ impl TrainingStats {
         };
         let x = keep(series);
         pearson(&x, &keep(&self.success)).or_else(|| pearson(&x, &keep(&self.task_score)))
+    }
+}
+
+impl TrainingStats {
+    /// Of `checkpoints` (iterations done, file), the one whose preceding `window` iterations had
+    /// the highest mean task score on their training episodes (later wins ties). Only training
+    /// data choose; the held evaluation then scores the choice.
+    pub fn best_checkpoint<'c>(
+        &self,
+        checkpoints: &'c [(u64, PathBuf)],
+        window: u64,
+    ) -> Option<&'c (u64, PathBuf)> {
+        let score = |n: u64| {
+            let lo = n.saturating_sub(window);
+            let v: Vec<f64> = self
+                .iterations
+                .iter()
+                .zip(&self.has_episodes)
+                .zip(&self.task_score)
+                .filter(|((i, h), _)| **h && **i >= lo && **i < n)
+                .map(|(_, s)| *s)
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
+        let mut best: Option<(&(u64, PathBuf), f64)> = None;
+        for c in checkpoints {
+            if let Some(s) = score(c.0)
+                && best.is_none_or(|(_, b)| s >= b)
+            {
+                best = Some((c, s));
+            }
+        }
+        best.map(|(c, _)| c).or(checkpoints.last())
     }
 }
 
@@ -346,6 +379,22 @@ mod tests {
         let e = eureka_feedback(&s, &eval, 2);
         assert!(!e.contains("corr") && !e.contains("E0425") && !e.contains("fall_rate"));
         assert_eq!(stride_llm::parse_feedback(&e).0.len(), 3);
+    }
+
+    #[test]
+    fn checkpoint_choice_uses_the_training_window_before_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = TrainingStats::load(&metrics(dir.path())).unwrap();
+        // Task score rises 0.0, 0.1, ..., 0.4: the latest window wins.
+        let cps: Vec<(u64, PathBuf)> = [2u64, 4, 5]
+            .iter()
+            .map(|&n| (n, PathBuf::from(format!("c{n}"))))
+            .collect();
+        assert_eq!(s.best_checkpoint(&cps, 2).unwrap().0, 5);
+        let mut falling = s.clone();
+        falling.task_score.reverse();
+        assert_eq!(falling.best_checkpoint(&cps, 2).unwrap().0, 2);
+        assert!(s.best_checkpoint(&[], 2).is_none());
     }
 
     #[test]

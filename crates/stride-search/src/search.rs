@@ -787,20 +787,35 @@ impl<'a> Runner<'a> {
                     state: "evaluating",
                     detail: String::new(),
                 });
-                let e = self.evaluate(&trained.policy, terrain, final_seed.unwrap_or(0))?;
+                let stats = TrainingStats::load(&out.join("metrics.jsonl"))?;
+                let round = final_seed.unwrap_or(0);
+                let last = self.evaluate(&trained.policy, terrain, round)?;
+                let mut report = serde_json::json!({
+                    "terrain": rec.terrain,
+                    "policy": trained.policy,
+                    "last_policy": eval_json(&last),
+                });
+                let mut e = last;
+                if final_seed.is_some() {
+                    // A long training can peak and then degrade (seen here once the command
+                    // outgrew the policy): keep the checkpoint whose training episodes went
+                    // fastest, as people pick checkpoints from their logs, and score it on the
+                    // same held episodes.
+                    let mut cps = checkpoints(&out.join("checkpoints"))?;
+                    cps.push((stats.iterations.len() as u64, trained.policy.clone()));
+                    if let Some((n, path)) = stats.best_checkpoint(&cps, 100)
+                        && path != &trained.policy
+                    {
+                        e = self.evaluate(path, terrain, round)?;
+                        report["policy"] = serde_json::json!(path);
+                        report["selected_iteration"] = serde_json::json!(n);
+                    }
+                }
+                report["selected"] = eval_json(&e);
                 write(
                     &rec.dir.join("eval.json"),
-                    &serde_json::to_vec_pretty(&serde_json::json!({
-                        "terrain": rec.terrain,
-                        "episodes": e.episodes,
-                        "mean_speed": e.mean_speed,
-                        "success_rate": e.success_rate,
-                        "fall_rate": e.fall_rate,
-                        "episode_length_s": e.episode_length_s,
-                    }))
-                    .unwrap_or_default(),
+                    &serde_json::to_vec_pretty(&report).unwrap_or_default(),
                 )?;
-                let stats = TrainingStats::load(&out.join("metrics.jsonl"))?;
                 rec.status = Status::Trained;
                 rec.fitness = Some(e.mean_speed);
                 rec.success_rate = Some(e.success_rate);
@@ -904,6 +919,37 @@ impl<'a> Runner<'a> {
         )?;
         self.store.put_feedback(t, it, &text, human.as_deref())
     }
+}
+
+fn eval_json(e: &Evaluation) -> serde_json::Value {
+    serde_json::json!({
+        "episodes": e.episodes,
+        "mean_speed": e.mean_speed,
+        "success_rate": e.success_rate,
+        "fall_rate": e.fall_rate,
+        "episode_length_s": e.episode_length_s,
+    })
+}
+
+/// The checkpoints of a training (`iter_NNNNNN.json`: iterations done, path), in order.
+fn checkpoints(dir: &Path) -> Result<Vec<(u64, PathBuf)>, SearchError> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(out);
+    };
+    for e in entries {
+        let p = e.map_err(io(dir))?.path();
+        let n = p
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.strip_prefix("iter_"))
+            .and_then(|s| s.parse::<u64>().ok());
+        if let Some(n) = n {
+            out.push((n, p));
+        }
+    }
+    out.sort();
+    Ok(out)
 }
 
 /// The id (and folder) of sample `sample`, attempt `attempt` of iteration `it` on terrain `t`.
