@@ -258,6 +258,18 @@ fn recorded_replies_with_failures_repairs_reflection_and_final_stage() {
     let fin = &s["final"]["flat"];
     assert_eq!(fin["seeds"][0]["status"], "trained", "{fin}");
     assert_eq!(fin["reward"], best["id"]);
+    // The final policy is scored on every terrain of the sprint task.
+    for t in ["flat", "wave", "random-uniform"] {
+        assert_eq!(fin["per_terrain"][t]["seeds"], 1, "{fin}");
+    }
+    let eval: Value =
+        serde_json::from_slice(&std::fs::read(run.join("flat/final/seed0/eval.json")).unwrap())
+            .unwrap();
+    assert!(
+        eval["last_policy"]["mean_speed"].is_number()
+            && eval["terrains"]["wave"]["success_rate"].is_number(),
+        "{eval}"
+    );
 
     // 4 first replies + 3 repairs + 4 in iteration 1, each asked exactly once.
     let reqs = log.lock().unwrap().requests.clone();

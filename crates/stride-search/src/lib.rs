@@ -26,5 +26,7 @@ pub use error::SearchError;
 pub use events::{Event, Quiet, SearchObserver};
 pub use search::{CONFIG_FILE, resume, run};
 pub use store::{CandidateRecord, STORE_FILE, Status, Store};
-pub use summary::{Best, CandidateSummary, FinalSummary, IterationSummary, Scores, Summary};
+pub use summary::{
+    Best, CandidateSummary, FinalSummary, IterationSummary, Scores, Summary, TerrainResult,
+};
 pub use worker::{TrainResult, Trained, WorkerJob, run_training};

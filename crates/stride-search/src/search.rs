@@ -812,6 +812,27 @@ impl<'a> Runner<'a> {
                     }
                 }
                 report["selected"] = eval_json(&e);
+                if final_seed.is_some() {
+                    // The final policy also runs on every terrain of the task.
+                    let policy = report["policy"]
+                        .as_str()
+                        .map(PathBuf::from)
+                        .unwrap_or(trained.policy.clone());
+                    let mut across = serde_json::Map::new();
+                    for name in &self.task.terrains {
+                        let kind: TerrainKind = name
+                            .parse()
+                            .map_err(|e: stride_sim::SimError| SearchError::Setup(e.to_string()))?;
+                        let other = if kind == terrain {
+                            e
+                        } else {
+                            self.evaluate(&policy, kind, round)?
+                        };
+                        self.store.put_evaluation(&rec.id, name, &other)?;
+                        across.insert(name.clone(), eval_json(&other));
+                    }
+                    report["terrains"] = serde_json::Value::Object(across);
+                }
                 write(
                     &rec.dir.join("eval.json"),
                     &serde_json::to_vec_pretty(&report).unwrap_or_default(),

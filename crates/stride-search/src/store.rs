@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use stride_llm::ChatReply;
 
 use crate::error::SearchError;
+use crate::feedback::Evaluation;
 
 /// The file name of the store inside a run directory.
 pub const STORE_FILE: &str = "stride.db";
@@ -32,6 +33,10 @@ CREATE TABLE IF NOT EXISTS candidates (
     status TEXT NOT NULL, failure_class TEXT, message TEXT NOT NULL, source TEXT,
     fitness REAL, success_rate REAL, fall_rate REAL, episode_length_s REAL, human_corr REAL,
     train_s REAL, dir TEXT NOT NULL, updated_at REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS evaluations (
+    id TEXT NOT NULL, terrain TEXT NOT NULL, episodes INTEGER NOT NULL, mean_speed REAL NOT NULL,
+    success_rate REAL NOT NULL, fall_rate REAL NOT NULL, episode_length_s REAL NOT NULL,
+    PRIMARY KEY (id, terrain));
 CREATE TABLE IF NOT EXISTS training_starts (id TEXT NOT NULL, started_at REAL NOT NULL);
 CREATE TABLE IF NOT EXISTS feedback (
     terrain TEXT NOT NULL, iteration INTEGER NOT NULL, text TEXT NOT NULL, human TEXT,
@@ -327,6 +332,53 @@ impl Store {
                 ],
             )
             .map(|_| ())
+        })
+    }
+
+    /// Records the held evaluation of candidate `id`'s policy on `terrain`.
+    pub fn put_evaluation(
+        &self,
+        id: &str,
+        terrain: &str,
+        e: &Evaluation,
+    ) -> Result<(), SearchError> {
+        self.with(|db| {
+            db.execute(
+                "INSERT OR REPLACE INTO evaluations VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+                params![
+                    id,
+                    terrain,
+                    e.episodes as i64,
+                    e.mean_speed,
+                    e.success_rate,
+                    e.fall_rate,
+                    e.episode_length_s
+                ],
+            )
+            .map(|_| ())
+        })
+    }
+
+    /// The held evaluations of candidate `id`, by terrain.
+    pub fn evaluations(&self, id: &str) -> Result<Vec<(String, Evaluation)>, SearchError> {
+        self.with(|db| {
+            let mut st = db.prepare(
+                "SELECT terrain, episodes, mean_speed, success_rate, fall_rate, episode_length_s
+                 FROM evaluations WHERE id = ?1 ORDER BY terrain",
+            )?;
+            let rows = st.query_map([id], |r| {
+                Ok((
+                    r.get(0)?,
+                    Evaluation {
+                        episodes: r.get::<_, i64>(1)? as usize,
+                        mean_speed: r.get(2)?,
+                        success_rate: r.get(3)?,
+                        fall_rate: r.get(4)?,
+                        episode_length_s: r.get(5)?,
+                    },
+                ))
+            })?;
+            rows.collect()
         })
     }
 

@@ -94,6 +94,23 @@ pub struct FinalSummary {
     pub mean_success_rate: Option<f64>,
     /// Best success rate over the seeds.
     pub max_success_rate: Option<f64>,
+    /// The final policies on every terrain of the task, averaged over the seeds.
+    pub per_terrain: BTreeMap<String, TerrainResult>,
+}
+
+/// Final policies evaluated on one terrain, over the seeds.
+#[derive(Debug, Clone, Serialize)]
+pub struct TerrainResult {
+    /// Seeds evaluated.
+    pub seeds: usize,
+    /// Mean fitness \[m/s\].
+    pub mean_fitness: f64,
+    /// Mean success rate.
+    pub mean_success_rate: f64,
+    /// Best success rate of a seed.
+    pub max_success_rate: f64,
+    /// Mean fall rate.
+    pub mean_fall_rate: f64,
 }
 
 /// Scores of one terrain.
@@ -295,6 +312,26 @@ impl Summary {
                     .collect();
                 let fit: Vec<f64> = trained.iter().filter_map(|c| c.fitness).collect();
                 let suc: Vec<f64> = trained.iter().filter_map(|c| c.success_rate).collect();
+                let mut per: BTreeMap<String, Vec<crate::feedback::Evaluation>> = BTreeMap::new();
+                for c in &trained {
+                    for (terrain, e) in store.evaluations(&c.id)? {
+                        per.entry(terrain).or_default().push(e);
+                    }
+                }
+                let per_terrain = per
+                    .into_iter()
+                    .map(|(k, v)| {
+                        let n = v.len() as f64;
+                        let r = TerrainResult {
+                            seeds: v.len(),
+                            mean_fitness: v.iter().map(|e| e.mean_speed).sum::<f64>() / n,
+                            mean_success_rate: v.iter().map(|e| e.success_rate).sum::<f64>() / n,
+                            max_success_rate: v.iter().map(|e| e.success_rate).fold(0.0, f64::max),
+                            mean_fall_rate: v.iter().map(|e| e.fall_rate).sum::<f64>() / n,
+                        };
+                        (k, r)
+                    })
+                    .collect();
                 s.final_stage.insert(
                     t.clone(),
                     FinalSummary {
@@ -303,6 +340,7 @@ impl Summary {
                         mean_fitness: mean(&fit),
                         mean_success_rate: mean(&suc),
                         max_success_rate: suc.iter().copied().reduce(f64::max),
+                        per_terrain,
                     },
                 );
             }
@@ -420,6 +458,14 @@ impl Summary {
                     pct(f.mean_success_rate),
                     pct(f.max_success_rate)
                 ));
+                for (k, r) in &f.per_terrain {
+                    out.push_str(&format!(
+                        "  final policy on {k}: fitness {:.3} m/s, success {}, falls {}\n",
+                        r.mean_fitness,
+                        pct(Some(r.mean_success_rate)),
+                        pct(Some(r.mean_fall_rate))
+                    ));
+                }
             }
         }
         out.push_str(&format!(
