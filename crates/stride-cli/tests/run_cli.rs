@@ -180,6 +180,32 @@ fn candidates(s: &Value, iteration: i64) -> Vec<Value> {
         .unwrap_or_default()
 }
 
+/// The messages a candidate was asked with.
+fn prompt(run: &Path, id: &str) -> Vec<Value> {
+    let p = run.join(id).join("prompt.json");
+    serde_json::from_slice::<Value>(&std::fs::read(p).unwrap())
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .clone()
+}
+
+/// The last message a candidate was asked with.
+fn last_message(run: &Path, id: &str) -> String {
+    prompt(run, id).last().unwrap()["content"]
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
+/// `tiny` settings plus `extra`, for a run into `out` with the offline proposer.
+fn offline(dir: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut args = tiny(dir, 512);
+    args.extend(extra.iter().map(|s| s.to_string()));
+    args.extend(["--out".to_string(), out.to_str().unwrap().to_string()]);
+    args
+}
+
 fn ok(out: &std::process::Output) {
     assert!(
         out.status.success(),
@@ -442,35 +468,24 @@ fn a_run_killed_mid_iteration_resumes_without_retraining_or_reasking() {
 #[test]
 fn eureka_baseline_runs_the_same_pipeline_with_its_own_prompts_and_feedback() {
     let dir = tempfile::tempdir().unwrap();
+    let small = [
+        "--iterations",
+        "2",
+        "--samples",
+        "2",
+        "--runs",
+        "0",
+        "--no-baselines",
+    ];
     let run = dir.path().join("run");
-    let mut args = tiny(dir.path(), 512);
-    args.extend(
-        [
-            "--method",
-            "eureka",
-            "--iterations",
-            "2",
-            "--samples",
-            "2",
-            "--runs",
-            "0",
-            "--no-baselines",
-            "--out",
-            run.to_str().unwrap(),
-        ]
-        .map(String::from),
-    );
-    ok(&stride(&args));
+    let mut eureka = small.to_vec();
+    eureka.extend(["--method", "eureka"]);
+    ok(&stride(&offline(dir.path(), &run, &eureka)));
     let s = summary(&run);
     assert_eq!(s["method"], "eureka");
     assert_eq!(s["backend"], "offline-proposer");
     assert_eq!(candidates(&s, 1).len(), 2);
-    let prompt: Value =
-        serde_json::from_slice(&std::fs::read(run.join("flat/i1/s0a0/prompt.json")).unwrap())
-            .unwrap();
-    let reflection = prompt.as_array().unwrap().last().unwrap()["content"]
-        .as_str()
-        .unwrap();
+    let reflection = last_message(&run, "flat/i1/s0a0");
     assert!(
         reflection.contains("Study the policy feedback"),
         "{reflection}"
@@ -481,29 +496,8 @@ fn eureka_baseline_runs_the_same_pipeline_with_its_own_prompts_and_feedback() {
     );
     // The same iteration-1 conversation under STRIDE carries its own guidelines and correlations.
     let stride_run = dir.path().join("stride");
-    let mut args = tiny(dir.path(), 512);
-    args.extend(
-        [
-            "--iterations",
-            "2",
-            "--samples",
-            "2",
-            "--runs",
-            "0",
-            "--no-baselines",
-            "--out",
-            stride_run.to_str().unwrap(),
-        ]
-        .map(String::from),
-    );
-    ok(&stride(&args));
-    let prompt: Value = serde_json::from_slice(
-        &std::fs::read(stride_run.join("flat/i1/s0a0/prompt.json")).unwrap(),
-    )
-    .unwrap();
-    let reflection = prompt.as_array().unwrap().last().unwrap()["content"]
-        .as_str()
-        .unwrap();
+    ok(&stride(&offline(dir.path(), &stride_run, &small)));
+    let reflection = last_message(&stride_run, "flat/i1/s0a0");
     assert!(reflection.contains("corr") && !reflection.contains("Study the policy feedback"));
 }
 
@@ -520,9 +514,10 @@ fn human_initialisation_and_interactive_feedback_reach_the_llm() {
     ]
     .iter()
     .collect();
-    let mut args = tiny(dir.path(), 512);
-    args.extend(
-        [
+    let args = offline(
+        dir.path(),
+        &run,
+        &[
             "--iterations",
             "2",
             "--samples",
@@ -533,10 +528,7 @@ fn human_initialisation_and_interactive_feedback_reach_the_llm() {
             "--interactive",
             "--init-reward",
             init.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-        ]
-        .map(String::from),
+        ],
     );
     let mut child = Command::new(env!("CARGO_BIN_EXE_stride"))
         .args(&args)
@@ -551,15 +543,10 @@ fn human_initialisation_and_interactive_feedback_reach_the_llm() {
         .unwrap()
         .write_all(b"keep the torso upright\nswing the arms more\nthanks\n")
         .unwrap();
-    let out = child.wait_with_output().unwrap();
-    ok(&out);
-    let s = summary(&run);
-    assert_eq!(s["finished"], true);
+    ok(&child.wait_with_output().unwrap());
+    assert_eq!(summary(&run)["finished"], true);
     // Iteration 0 revises the human reward with the first remark...
-    let p0: Value =
-        serde_json::from_slice(&std::fs::read(run.join("flat/i0/s0a0/prompt.json")).unwrap())
-            .unwrap();
-    let m0 = p0.as_array().unwrap();
+    let m0 = prompt(&run, "flat/i0/s0a0");
     assert_eq!(m0.len(), 4);
     assert!(
         m0[2]["content"]
@@ -574,17 +561,55 @@ fn human_initialisation_and_interactive_feedback_reach_the_llm() {
             .contains("keep the torso upright")
     );
     // ...and iteration 1 carries the second.
-    let p1: Value =
-        serde_json::from_slice(&std::fs::read(run.join("flat/i1/s0a0/prompt.json")).unwrap())
-            .unwrap();
-    let last = p1.as_array().unwrap().last().unwrap()["content"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let last = last_message(&run, "flat/i1/s0a0");
     assert!(
         last.contains("swing the arms more") && !last.contains("keep the torso upright"),
         "{last}"
     );
+}
+
+#[test]
+fn terrain_all_searches_each_terrain_of_the_task_in_turn() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let args = offline(
+        dir.path(),
+        &run,
+        &[
+            "--terrain",
+            "all",
+            "--iterations",
+            "1",
+            "--samples",
+            "1",
+            "--runs",
+            "1",
+            "--no-baselines",
+        ],
+    );
+    ok(&stride(&args));
+    let s = summary(&run);
+    let terrains = ["flat", "wave", "random-uniform"];
+    assert_eq!(s["terrains"], serde_json::json!(terrains));
+    for t in terrains {
+        assert!(
+            run.join(t).join("i0/s0a0/train/policy.json").exists(),
+            "{t}"
+        );
+        let job: Value = serde_json::from_slice(
+            &std::fs::read(run.join(t).join("i0/s0a0/train/job.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(
+            job["sim"]["terrain"]["kind"], t,
+            "{t} trained on the wrong terrain"
+        );
+        assert_eq!(
+            s["final"][t]["per_terrain"].as_object().unwrap().len(),
+            3,
+            "{t}"
+        );
+    }
 }
 
 #[test]

@@ -601,7 +601,7 @@ impl<'a> Runner<'a> {
         reply: &Result<ChatReply, String>,
     ) -> Result<CandidateRecord, SearchError> {
         let id = candidate_id(t, it, sample, attempt);
-        let mut rec = match self.store.candidate(&id)? {
+        let rec = match self.store.candidate(&id)? {
             Some(r) if r.status.is_final() => return Ok(r),
             Some(r) => r,
             None => {
@@ -628,6 +628,11 @@ impl<'a> Runner<'a> {
                 rec
             }
         };
+        self.settle(rec)
+    }
+
+    /// Trains a checked candidate; reports one that is already decided.
+    fn settle(&self, mut rec: CandidateRecord) -> Result<CandidateRecord, SearchError> {
         if rec.status == Status::Checked {
             self.train_and_evaluate(&mut rec, None)?;
         } else {
@@ -644,7 +649,7 @@ impl<'a> Runner<'a> {
         source: &str,
     ) -> Result<CandidateRecord, SearchError> {
         let id = format!("{t}/{kind}");
-        let mut rec = match self.store.candidate(&id)? {
+        let rec = match self.store.candidate(&id)? {
             Some(r) if r.status.is_final() => return Ok(r),
             Some(r) => r,
             None => {
@@ -653,12 +658,7 @@ impl<'a> Runner<'a> {
                 rec
             }
         };
-        if rec.status == Status::Checked {
-            self.train_and_evaluate(&mut rec, None)?;
-        } else {
-            self.finished(&rec)?;
-        }
-        Ok(rec)
+        self.settle(rec)
     }
 
     fn final_training(

@@ -43,6 +43,11 @@ CREATE TABLE IF NOT EXISTS feedback (
     PRIMARY KEY (terrain, iteration));
 ";
 
+/// The candidate columns in the order [`row_to_candidate`] reads them.
+const CANDIDATE_COLUMNS: &str = "id, terrain, iteration, sample, attempt, kind, status, \
+    failure_class, message, source, fitness, success_rate, fall_rate, episode_length_s, \
+    human_corr, train_s, dir";
+
 /// Where a candidate is in the pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -282,9 +287,7 @@ impl Store {
     pub fn candidate(&self, id: &str) -> Result<Option<CandidateRecord>, SearchError> {
         self.with(|db| {
             db.query_row(
-                "SELECT id, terrain, iteration, sample, attempt, kind, status, failure_class, message,
-                        source, fitness, success_rate, fall_rate, episode_length_s, human_corr, train_s, dir
-                 FROM candidates WHERE id = ?1",
+                &format!("SELECT {CANDIDATE_COLUMNS} FROM candidates WHERE id = ?1"),
                 [id],
                 row_to_candidate,
             )
@@ -295,11 +298,10 @@ impl Store {
     /// All candidates of a terrain, in id order.
     pub fn candidates(&self, terrain: &str) -> Result<Vec<CandidateRecord>, SearchError> {
         self.with(|db| {
-            let mut st = db.prepare(
-                "SELECT id, terrain, iteration, sample, attempt, kind, status, failure_class, message,
-                        source, fitness, success_rate, fall_rate, episode_length_s, human_corr, train_s, dir
-                 FROM candidates WHERE terrain = ?1 ORDER BY iteration, sample, attempt, id",
-            )?;
+            let mut st = db.prepare(&format!(
+                "SELECT {CANDIDATE_COLUMNS} FROM candidates WHERE terrain = ?1 \
+                     ORDER BY iteration, sample, attempt, id"
+            ))?;
             let rows = st.query_map([terrain], row_to_candidate)?;
             rows.collect()
         })
