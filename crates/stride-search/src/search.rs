@@ -371,7 +371,7 @@ impl<'a> Runner<'a> {
             self.stage(
                 t,
                 format!(
-                    "final: {} × {} min with curriculum",
+                    "final: {} training(s) of up to {} min with the curriculum",
                     self.cfg.runs, self.cfg.budget.final_minutes
                 ),
             )?;
@@ -906,10 +906,21 @@ impl<'a> Runner<'a> {
             episode_length_s: basis.episode_length_s.unwrap_or(0.0),
         };
         let every = self.cfg.budget.epoch_freq;
-        let text = match self.method {
+        // Where the search stands: the LLM learns how much budget is left, and two iterations
+        // that reflect on the same reward still ask different questions.
+        let when = if it < 0 {
+            "before the first iteration".to_string()
+        } else {
+            format!("after iteration {} of {}", it + 1, self.cfg.iterations)
+        };
+        let mut text = format!(
+            "Search {when} on {t} terrain; the reward below is `{}` (held fitness {:.3} m/s).\n",
+            basis.id, eval.mean_speed
+        );
+        text.push_str(&match self.method {
             Method::Stride => stride_feedback(&stats, &eval, every, failed),
             Method::Eureka => eureka_feedback(&stats, &eval, every),
-        };
+        });
         let human = match &self.human {
             Some(h) => Some(h.clone()),
             None if self.cfg.interactive => {
