@@ -8,7 +8,8 @@
 //! terms and jittering weights. Reflection request: parse the previous best candidate (its own
 //! `t.add("name", W * …)` lines) and the statistics lines of the feedback, and revise with the STRIDE
 //! rules — rescale dominant terms, retune or drop near-constant ones, drop terms uncorrelated with
-//! success, strengthen stability after falls, push speed when the robot is stable but slow.
+//! success, strengthen stability after falls, push speed when the robot is stable but slow — and,
+//! in every sample but the first, one exploratory move on top, so the K revisions differ.
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
@@ -245,6 +246,9 @@ fn joint_limits(s: &State) -> f64 {
 }
 "#;
 
+/// The terms that reward the task itself (forward progress at the commanded speed).
+const PROGRESS: &[&str] = &["forward_speed", "track_speed"];
+
 fn term(name: &str) -> Option<&'static TermDef> {
     LIBRARY.iter().find(|t| t.name == name)
 }
@@ -349,6 +353,53 @@ pub fn parse_feedback(
     (comps, scalars)
 }
 
+/// One exploratory change to `c` that the statistics do not dictate; returns its note.
+fn explore_move(c: &mut Candidate, task_text: &str, rng: &mut Pcg64) -> String {
+    let text = task_text.to_lowercase();
+    let missing: Vec<&TermDef> = LIBRARY
+        .iter()
+        .filter(|d| !c.terms.iter().any(|(n, _)| n == d.name))
+        .collect();
+    let asked: Vec<&TermDef> = missing
+        .iter()
+        .copied()
+        .filter(|d| d.keywords.iter().any(|k| text.contains(k)))
+        .collect();
+    let optional: Vec<String> = c
+        .terms
+        .iter()
+        .filter(|(n, _)| term(n).is_some_and(|d| !d.core))
+        .map(|(n, _)| n.clone())
+        .collect();
+    let tunable: Vec<String> = c
+        .terms
+        .iter()
+        .filter(|(n, _)| n != "alive")
+        .map(|(n, _)| n.clone())
+        .collect();
+    let roll = rng.random_range(0..4u32);
+    if roll == 0 && !missing.is_empty() {
+        let pool = if asked.is_empty() { &missing } else { &asked };
+        let d = pool[rng.random_range(0..pool.len())];
+        c.terms.push((d.name.to_string(), d.weight));
+        return format!("exploring: added `{}`", d.name);
+    }
+    if roll == 1 && optional.len() > 1 {
+        let name = &optional[rng.random_range(0..optional.len())];
+        c.terms.retain(|(n, _)| n != name);
+        return format!("exploring: dropped `{name}`");
+    }
+    let Some(name) = (!tunable.is_empty()).then(|| &tunable[rng.random_range(0..tunable.len())])
+    else {
+        return "exploring: nothing to change".into();
+    };
+    let f = if rng.random_bool(0.5) { 2.0 } else { 0.5 };
+    if let Some(w) = c.weight_mut(name) {
+        *w *= f;
+    }
+    format!("exploring: `{name}` weighted {f}×")
+}
+
 /// The offline proposer.
 pub struct OfflineProposer {
     seed: u64,
@@ -387,10 +438,19 @@ impl OfflineProposer {
     }
 
     /// Revises `best` from the feedback statistics; returns the candidate and what was changed.
+    ///
+    /// Sample 0 applies every rule the statistics fire. The other samples (`explore`) are what
+    /// sampling at temperature gives an LLM: each fired rule is taken with probability 3/4, and one
+    /// move the statistics do not dictate is added — reweight one term 2× or ½×, add a library term
+    /// the candidate lacks (task terms first), or drop an optional term. Without these moves the K
+    /// revisions differed only by a ±20 % weight jitter, and in four default runs the third
+    /// iteration never beat the second.
     pub fn revise(
         &self,
         best: &Candidate,
         feedback: &str,
+        task_text: &str,
+        explore: bool,
         rng: &mut Pcg64,
     ) -> (Candidate, Vec<String>) {
         let (comps, scalars) = parse_feedback(feedback);
@@ -404,9 +464,25 @@ impl OfflineProposer {
         let mut sorted = magnitudes.clone();
         sorted.sort_by(f64::total_cmp);
         let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+        let fall_rate = scalars.get("fall_rate").copied().unwrap_or(0.0);
+        let success = scalars.get("success_rate").copied().unwrap_or(0.0);
+        let take = |rng: &mut Pcg64| !explore || rng.random_bool(0.75);
         for s in &comps {
             let core = term(&s.name).is_some_and(|d| d.core);
-            if median > 0.0 && s.mean.abs() > 8.0 * median && s.name != "alive" {
+            if !take(rng) {
+                continue;
+            }
+            let dominant = median > 0.0 && s.mean.abs() > 8.0 * median && s.name != "alive";
+            // The term that pays for the task is meant to dominate while the robot is below the
+            // target: cutting forward speed 3× is what made every third-iteration revision of a
+            // default run stand still (0.585 → ≤ 0.002 m/s), while cutting dominant shaping
+            // terms helped (0.049 → 0.585).
+            if dominant && PROGRESS.contains(&s.name.as_str()) && success < 0.5 {
+                notes.push(format!(
+                    "`{}` dominates, but it pays for the task and the robot is below the target: kept",
+                    s.name
+                ));
+            } else if dominant {
                 if let Some(w) = c.weight_mut(&s.name) {
                     *w /= 3.0;
                     notes.push(format!(
@@ -428,9 +504,8 @@ impl OfflineProposer {
                 ));
             }
         }
-        let fall_rate = scalars.get("fall_rate").copied().unwrap_or(0.0);
-        let success = scalars.get("success_rate").copied().unwrap_or(0.0);
-        if fall_rate > 0.2 {
+        let fire = take(rng);
+        if fall_rate > 0.2 && fire {
             for (name, f) in [("upright", 1.5), ("alive", 1.3), ("termination", 1.5)] {
                 if let Some(w) = c.weight_mut(name) {
                     *w *= f;
@@ -443,7 +518,7 @@ impl OfflineProposer {
                 "falls in {:.0} % of episodes: stability terms strengthened",
                 100.0 * fall_rate
             ));
-        } else if success < 0.5 {
+        } else if success < 0.5 && fire {
             if let Some(w) = c.weight_mut("forward_speed") {
                 *w *= 1.5;
             }
@@ -452,7 +527,10 @@ impl OfflineProposer {
                 100.0 * success
             ));
         }
-        // A small random step keeps K revisions diverse.
+        if explore {
+            notes.push(explore_move(&mut c, task_text, rng));
+        }
+        // A small random step on top.
         for (_, w) in c.terms.iter_mut() {
             *w *= rng.random_range(-0.2f64..0.2).exp();
         }
@@ -491,7 +569,8 @@ impl ChatBackend for OfflineProposer {
             .and_then(|m| Candidate::parse(&m.content));
         let (candidate, analysis) = match (previous, users.last()) {
             (Some(best), Some(feedback)) if users.len() > 1 => {
-                let (c, notes) = self.revise(&best, feedback, &mut rng);
+                let task = users.first().copied().unwrap_or("");
+                let (c, notes) = self.revise(&best, feedback, task, index > 0, &mut rng);
                 let why = if notes.is_empty() {
                     "No rule fired; weights perturbed slightly.".to_string()
                 } else {

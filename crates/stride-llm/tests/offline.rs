@@ -141,3 +141,120 @@ fall_rate 0.60
     );
     stride_reward::validate(&code(&reply.text)).unwrap();
 }
+
+#[test]
+fn revision_samples_explore_beyond_the_rules() {
+    let p = OfflineProposer::new(5);
+    let task =
+        "Sprint with a flight phase, arm swing opposite to the legs and a slight torso lean.";
+    let first = p.complete(&request(task)).unwrap();
+    let best = Candidate::parse(&code(&first.text)).unwrap();
+    // Stable but slow: the only rule that fires is "forward speed up".
+    let feedback = "\
+component forward_speed: max 0.020 mean 0.010 min 0.001 corr 0.60
+component alive: max 0.040 mean 0.040 min 0.040 corr 0.10
+success_rate 0.00
+fall_rate 0.00
+";
+    let req = ChatRequest {
+        messages: vec![
+            Message::new(Role::System, "sys"),
+            Message::new(Role::User, task),
+            Message::new(Role::Assistant, first.text.clone()),
+            Message::new(Role::User, feedback),
+        ],
+        temperature: 1.0,
+        max_tokens: 4000,
+    };
+    let replies: Vec<String> = sample(&p, &req, 6, 2)
+        .into_iter()
+        .map(|r| r.unwrap().text)
+        .collect();
+    assert!(
+        !replies[0].contains("exploring"),
+        "sample 0 applies the rules only: {}",
+        replies[0]
+    );
+    let names = |c: &Candidate| c.terms.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    let mut structural = 0;
+    for r in &replies[1..] {
+        assert!(r.contains("exploring"), "{r}");
+        let c = Candidate::parse(&code(r)).unwrap();
+        stride_reward::validate(&code(r)).unwrap();
+        let ratio = |c: &Candidate, n: &str| {
+            let w = |x: &Candidate| x.terms.iter().find(|(m, _)| m == n).map(|(_, w)| *w);
+            w(c).zip(w(&best)).map(|(a, b)| a / b)
+        };
+        // A term added or dropped, or one weight moved far beyond the ±20 % jitter.
+        if names(&c) != names(&best)
+            || best.terms.iter().any(|(n, _)| {
+                n != "forward_speed" && ratio(&c, n).is_some_and(|q| !(0.75..=1.35).contains(&q))
+            })
+        {
+            structural += 1;
+        }
+    }
+    assert!(
+        structural >= 4,
+        "at least 4 of 5 exploring samples make a real move, got {structural}: {replies:#?}"
+    );
+    assert_eq!(
+        sample(&p, &req, 6, 2)
+            .into_iter()
+            .map(|r| r.unwrap().text)
+            .collect::<Vec<_>>(),
+        replies,
+        "deterministic per seed and sample"
+    );
+}
+
+#[test]
+fn the_dominant_progress_term_is_kept_while_the_robot_is_slow() {
+    let p = OfflineProposer::new(11);
+    let task = "Walk forward, alternating steps.";
+    let first = p.complete(&request(task)).unwrap();
+    let best = Candidate::parse(&code(&first.text)).unwrap();
+    let feedback = "\
+component forward_speed: max 2.000 mean 1.000 min 0.100 corr 0.91
+component torque: max -0.500 mean -1.000 min -2.000 corr -0.40
+component upright: max -0.005 mean -0.010 min -0.020 corr 0.30
+component action_rate: max -0.005 mean -0.010 min -0.020 corr 0.20
+component termination: max 0.000 mean -0.010 min -0.020 corr 0.60
+success_rate 0.00
+fall_rate 0.00
+";
+    let req = ChatRequest {
+        messages: vec![
+            Message::new(Role::System, "sys"),
+            Message::new(Role::User, task),
+            Message::new(Role::Assistant, first.text.clone()),
+            Message::new(Role::User, feedback),
+        ],
+        temperature: 1.0,
+        max_tokens: 4000,
+    };
+    let reply = p.complete(&req).unwrap();
+    let revised = Candidate::parse(&code(&reply.text)).unwrap();
+    let w = |c: &Candidate, n: &str| {
+        c.terms
+            .iter()
+            .find(|(m, _)| m == n)
+            .map(|(_, w)| *w)
+            .unwrap()
+    };
+    assert!(
+        reply
+            .text
+            .contains("`forward_speed` dominates, but it pays for the task"),
+        "{}",
+        reply.text
+    );
+    assert!(
+        w(&revised, "forward_speed") > w(&best, "forward_speed"),
+        "kept, and pushed up because the robot is stable but slow"
+    );
+    assert!(
+        w(&revised, "torque") < w(&best, "torque") / 2.0,
+        "a dominant penalty is still scaled down"
+    );
+}
