@@ -14,6 +14,14 @@ fn request(task: &str) -> ChatRequest {
     }
 }
 
+/// A reflection request: the task, the proposer's first answer, then the feedback.
+fn reflection(task: &str, answer: &str, feedback: &str) -> ChatRequest {
+    let mut req = request(task);
+    req.messages.push(Message::new(Role::Assistant, answer));
+    req.messages.push(Message::new(Role::User, feedback));
+    req
+}
+
 fn code(reply: &str) -> String {
     stride_reward::extract_reward(reply).expect("a fenced reward block")
 }
@@ -103,16 +111,7 @@ component alive: max 0.040 mean 0.040 min 0.040 corr 0.10
 success_rate 0.00
 fall_rate 0.60
 ";
-    let req = ChatRequest {
-        messages: vec![
-            Message::new(Role::System, "sys"),
-            Message::new(Role::User, "Walk forward, alternating steps."),
-            Message::new(Role::Assistant, first.text.clone()),
-            Message::new(Role::User, feedback),
-        ],
-        temperature: 1.0,
-        max_tokens: 4000,
-    };
+    let req = reflection("Walk forward, alternating steps.", &first.text, feedback);
     let reply = p.complete(&req).unwrap();
     assert!(
         reply.text.contains("dominates")
@@ -156,16 +155,7 @@ component alive: max 0.040 mean 0.040 min 0.040 corr 0.10
 success_rate 0.00
 fall_rate 0.00
 ";
-    let req = ChatRequest {
-        messages: vec![
-            Message::new(Role::System, "sys"),
-            Message::new(Role::User, task),
-            Message::new(Role::Assistant, first.text.clone()),
-            Message::new(Role::User, feedback),
-        ],
-        temperature: 1.0,
-        max_tokens: 4000,
-    };
+    let req = reflection(task, &first.text, feedback);
     let replies: Vec<String> = sample(&p, &req, 6, 2)
         .into_iter()
         .map(|r| r.unwrap().text)
@@ -223,16 +213,7 @@ component termination: max 0.000 mean -0.010 min -0.020 corr 0.60
 success_rate 0.00
 fall_rate 0.00
 ";
-    let req = ChatRequest {
-        messages: vec![
-            Message::new(Role::System, "sys"),
-            Message::new(Role::User, task),
-            Message::new(Role::Assistant, first.text.clone()),
-            Message::new(Role::User, feedback),
-        ],
-        temperature: 1.0,
-        max_tokens: 4000,
-    };
+    let req = reflection(task, &first.text, feedback);
     let reply = p.complete(&req).unwrap();
     let revised = Candidate::parse(&code(&reply.text)).unwrap();
     let w = |c: &Candidate, n: &str| {
