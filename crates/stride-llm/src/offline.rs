@@ -246,6 +246,13 @@ fn joint_limits(s: &State) -> f64 {
 }
 "#;
 
+impl TermDef {
+    /// Whether the (lower-cased) task text asks for this term.
+    fn asked_by(&self, text: &str) -> bool {
+        self.keywords.iter().any(|k| text.contains(k))
+    }
+}
+
 /// The terms that reward the task itself (forward progress at the commanded speed).
 const PROGRESS: &[&str] = &["forward_speed", "track_speed"];
 
@@ -291,6 +298,11 @@ impl Candidate {
             }
         }
         (!terms.is_empty()).then_some(Candidate { terms })
+    }
+
+    /// The weight of term `name`, if the candidate has it.
+    pub fn weight(&self, name: &str) -> Option<f64> {
+        self.terms.iter().find(|(n, _)| n == name).map(|(_, w)| *w)
     }
 
     fn weight_mut(&mut self, name: &str) -> Option<&mut f64> {
@@ -363,7 +375,7 @@ fn explore_move(c: &mut Candidate, task_text: &str, rng: &mut Pcg64) -> String {
     let asked: Vec<&TermDef> = missing
         .iter()
         .copied()
-        .filter(|d| d.keywords.iter().any(|k| text.contains(k)))
+        .filter(|d| d.asked_by(&text))
         .collect();
     let optional: Vec<String> = c
         .terms
@@ -371,11 +383,8 @@ fn explore_move(c: &mut Candidate, task_text: &str, rng: &mut Pcg64) -> String {
         .filter(|(n, _)| term(n).is_some_and(|d| !d.core))
         .map(|(n, _)| n.clone())
         .collect();
-    let tunable: Vec<String> = c
-        .terms
-        .iter()
-        .filter(|(n, _)| n != "alive")
-        .map(|(n, _)| n.clone())
+    let tunable: Vec<usize> = (0..c.terms.len())
+        .filter(|&i| c.terms[i].0 != "alive")
         .collect();
     let roll = rng.random_range(0..4u32);
     if roll == 0 && !missing.is_empty() {
@@ -389,14 +398,12 @@ fn explore_move(c: &mut Candidate, task_text: &str, rng: &mut Pcg64) -> String {
         c.terms.retain(|(n, _)| n != name);
         return format!("exploring: dropped `{name}`");
     }
-    let Some(name) = (!tunable.is_empty()).then(|| &tunable[rng.random_range(0..tunable.len())])
-    else {
+    if tunable.is_empty() {
         return "exploring: nothing to change".into();
-    };
-    let f = if rng.random_bool(0.5) { 2.0 } else { 0.5 };
-    if let Some(w) = c.weight_mut(name) {
-        *w *= f;
     }
+    let (name, w) = &mut c.terms[tunable[rng.random_range(0..tunable.len())]];
+    let f = if rng.random_bool(0.5) { 2.0 } else { 0.5 };
+    *w *= f;
     format!("exploring: `{name}` weighted {f}×")
 }
 
@@ -422,7 +429,7 @@ impl OfflineProposer {
         let text = task_text.to_lowercase();
         let mut terms = Vec::new();
         for d in LIBRARY {
-            let wanted = d.core || d.keywords.iter().any(|k| text.contains(k));
+            let wanted = d.core || d.asked_by(&text);
             // Optional terms the task does not ask for still appear sometimes, for diversity.
             let keep = wanted || rng.random_bool(0.2);
             if keep {

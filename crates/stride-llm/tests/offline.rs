@@ -102,7 +102,7 @@ fn revisions_follow_the_statistics() {
         .complete(&request("Walk forward, alternating steps."))
         .unwrap();
     let best = Candidate::parse(&code(&first.text)).unwrap();
-    let w = |c: &Candidate, n: &str| c.terms.iter().find(|(m, _)| m == n).map(|(_, w)| *w);
+    let w = |c: &Candidate, n: &str| c.weight(n);
     let feedback = "\
 component forward_speed: max 0.020 mean 0.010 min 0.001 corr 0.60
 component torque: max -0.900 mean -1.500 min -2.000 corr -0.40
@@ -171,10 +171,7 @@ fall_rate 0.00
         assert!(r.contains("exploring"), "{r}");
         let c = Candidate::parse(&code(r)).unwrap();
         stride_reward::validate(&code(r)).unwrap();
-        let ratio = |c: &Candidate, n: &str| {
-            let w = |x: &Candidate| x.terms.iter().find(|(m, _)| m == n).map(|(_, w)| *w);
-            w(c).zip(w(&best)).map(|(a, b)| a / b)
-        };
+        let ratio = |c: &Candidate, n: &str| c.weight(n).zip(best.weight(n)).map(|(a, b)| a / b);
         // A term added or dropped, or one weight moved far beyond the ±20 % jitter.
         if names(&c) != names(&best)
             || best.terms.iter().any(|(n, _)| {
@@ -216,13 +213,7 @@ fall_rate 0.00
     let req = reflection(task, &first.text, feedback);
     let reply = p.complete(&req).unwrap();
     let revised = Candidate::parse(&code(&reply.text)).unwrap();
-    let w = |c: &Candidate, n: &str| {
-        c.terms
-            .iter()
-            .find(|(m, _)| m == n)
-            .map(|(_, w)| *w)
-            .unwrap()
-    };
+    let w = |c: &Candidate, n: &str| c.weight(n).unwrap();
     assert!(
         reply
             .text
