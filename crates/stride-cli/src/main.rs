@@ -2,6 +2,7 @@
 //! the exit code in one place.
 
 mod candidate;
+mod code_bench;
 mod env_cmd;
 mod prompt_cmd;
 mod reward_bench;
@@ -61,6 +62,8 @@ enum BenchCommand {
     Update(train_cmd::UpdateBenchArgs),
     /// Reward evaluation cost against an environment step, and reward compile time.
     Reward(reward_bench::RewardBenchArgs),
+    /// First-attempt code success over folders of LLM replies and reward sources.
+    Code(code_bench::CodeBenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -83,6 +86,9 @@ fn main() -> ExitCode {
         Command::Bench {
             command: BenchCommand::Reward(a),
         } => reward_bench::bench_reward(a),
+        Command::Bench {
+            command: BenchCommand::Code(a),
+        } => code_bench::bench_code(a),
         Command::Worker { command } => reward_cmd::worker(command),
         Command::Prompt(a) => prompt_cmd::prompt(a),
         Command::Reward {

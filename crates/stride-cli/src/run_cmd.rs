@@ -38,6 +38,10 @@ pub struct RunArgs {
     /// Candidates trained at once (J) [default: 2].
     #[arg(long, value_name = "J")]
     jobs: Option<u32>,
+    /// Threads per training worker [default: 0 = the cores divided by J]; results do not
+    /// depend on it.
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
     /// LLM backend: offline, openai, anthropic, replay:DIR or manual:DIR [default: offline].
     #[arg(long, value_name = "BACKEND")]
     llm: Option<String>,
@@ -65,16 +69,17 @@ pub struct RunArgs {
     /// Ask for feedback on the terminal between iterations.
     #[arg(long)]
     interactive: bool,
-    /// Minutes of training per candidate [default: 1].
+    /// Wall-time guard of one candidate's training, in minutes [default: 10]. The budget is
+    /// --candidate-steps; the guard only stops a training that would overrun, and says so.
     #[arg(long, value_name = "M")]
     candidate_minutes: Option<f64>,
-    /// Environment steps per candidate (whichever budget ends first).
+    /// Environment steps per candidate [default: 400000].
     #[arg(long, value_name = "N")]
     candidate_steps: Option<u64>,
-    /// Minutes of each final training [default: 5].
+    /// Wall-time guard of each final training, in minutes [default: 60].
     #[arg(long, value_name = "M")]
     final_minutes: Option<f64>,
-    /// Environment steps of each final training.
+    /// Environment steps of each final training [default: 4000000].
     #[arg(long, value_name = "N")]
     final_steps: Option<u64>,
     /// Held evaluation episodes per policy [default: 32].
@@ -137,6 +142,7 @@ impl RunArgs {
         set!(budget.final_minutes = self.final_minutes);
         set!(budget.final_steps = self.final_steps);
         set!(budget.eval_episodes = self.eval_episodes);
+        set!(budget.threads = self.threads);
         for (slot, v) in [
             (&mut c.init_reward, &self.init_reward),
             (&mut c.feedback_file, &self.feedback_file),
@@ -237,6 +243,7 @@ impl View {
 impl SearchObserver for View {
     fn event(&self, e: &Event<'_>) {
         match e {
+            Event::Estimate(e) => self.say(e.to_string()),
             Event::Stage { terrain, what } => {
                 self.header.set_message(format!("[{terrain}] {what}"));
                 self.say(format!("[{terrain}] {what}"));

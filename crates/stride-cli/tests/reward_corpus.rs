@@ -256,3 +256,44 @@ fn offline_proposer_candidates_pass_the_whole_check() {
         assert!(v.smoke.unwrap().terms.len() >= 7);
     }
 }
+
+/// The code-success benchmark as a test: every real LLM reply (`bench/replies/real`, written by
+/// a strong model for both methods' prompts, first attempts and repairs) and every reply in other
+/// common styles (`bench/replies/styles`) is accepted on the first attempt; the hostile replies
+/// (`bench/replies/hostile`) are refused with the class each names.
+#[test]
+fn code_success_benchmark_accepts_every_harmless_reply_and_refuses_the_hostile_ones() {
+    let cache = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_stride"))
+        .current_dir(repo())
+        .env("STRIDE_CACHE", cache.path())
+        .args([
+            "bench",
+            "code",
+            "bench/replies/real",
+            "bench/replies/styles",
+            "bench/replies/hostile",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let folders: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let mut files = 0;
+    for f in folders.as_array().unwrap() {
+        for r in f["results"].as_array().unwrap() {
+            files += 1;
+            assert_eq!(
+                r["as_expected"], true,
+                "{}: meant {}, got {} — {}",
+                r["file"], r["expected"], r["class"], r["message"]
+            );
+        }
+    }
+    assert_eq!(folders[0]["files"], 24, "the 24 real replies");
+    assert!(files >= 24 + 10 + 5, "{files} files");
+}

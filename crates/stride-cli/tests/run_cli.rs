@@ -479,11 +479,23 @@ fn eureka_baseline_runs_the_same_pipeline_with_its_own_prompts_and_feedback() {
     ];
     let run = dir.path().join("run");
     let mut eureka = small.to_vec();
-    eureka.extend(["--method", "eureka"]);
-    ok(&stride(&offline(dir.path(), &run, &eureka)));
+    eureka.extend(["--method", "eureka", "--feedback", "keep the arms low"]);
+    // Long enough for training episodes to end (falls), so forward progress is measured.
+    let mut args = tiny(dir.path(), 6144);
+    args.extend(eureka.iter().map(|s| s.to_string()));
+    args.extend(["--out".to_string(), run.to_str().unwrap().to_string()]);
+    ok(&stride(&args));
     let s = summary(&run);
     assert_eq!(s["method"], "eureka");
     assert_eq!(s["backend"], "offline-proposer");
+    assert!(
+        s["caveats"][0]
+            .as_str()
+            .unwrap()
+            .contains("not the methods"),
+        "{}",
+        s["caveats"]
+    );
     assert_eq!(candidates(&s, 1).len(), 2);
     let reflection = last_message(&run, "flat/i1/s0a0");
     assert!(
@@ -494,11 +506,108 @@ fn eureka_baseline_runs_the_same_pipeline_with_its_own_prompts_and_feedback() {
         reflection.contains("task_score") && !reflection.contains("corr"),
         "{reflection}"
     );
+    // Eureka's reflection has a slot for the human's words.
+    assert!(
+        reflection.contains("A human watching the robot adds: keep the arms low"),
+        "{reflection}"
+    );
+    // Its task score is forward progress: the basis's training mean speed, not its success rate.
+    let basis = reflection
+        .split('`')
+        .find(|p| p.starts_with("flat/i0/"))
+        .unwrap()
+        .to_string();
+    let speeds: Vec<f64> = std::fs::read_to_string(run.join(&basis).join("train/metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<Value>(l).unwrap()["mean_speed"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect();
+    assert!(speeds.iter().any(|v| *v != 0.0), "{speeds:?}");
+    let line = reflection
+        .lines()
+        .find(|l| l.starts_with("task_score (forward progress"))
+        .unwrap();
+    assert!(
+        line.contains(&format!("[{:.3e},", speeds[0])),
+        "{line} vs {speeds:?}"
+    );
     // The same iteration-1 conversation under STRIDE carries its own guidelines and correlations.
     let stride_run = dir.path().join("stride");
     ok(&stride(&offline(dir.path(), &stride_run, &small)));
     let reflection = last_message(&stride_run, "flat/i1/s0a0");
     assert!(reflection.contains("corr") && !reflection.contains("Study the policy feedback"));
+}
+
+#[test]
+fn the_same_seed_gives_the_same_search_whatever_the_threads_and_jobs() {
+    // One run on one thread and one job at a time (a slower machine), one on two of each: budgets
+    // are steps, so every candidate, reflection and score must be identical.
+    let dir = tempfile::tempdir().unwrap();
+    let run_with = |name: &str, threads: &str, jobs: &str| {
+        let run = dir.path().join(name);
+        let mut args = tiny(dir.path(), 3072);
+        args.extend(
+            [
+                "--iterations",
+                "2",
+                "--samples",
+                "2",
+                "--runs",
+                "1",
+                "--threads",
+                threads,
+                "--jobs",
+                jobs,
+                "--out",
+                run.to_str().unwrap(),
+            ]
+            .map(String::from),
+        );
+        ok(&stride(&args));
+        summary(&run)
+    };
+    let slow = run_with("slow", "1", "1");
+    let fast = run_with("fast", "2", "2");
+    let table = |s: &Value| -> Vec<(String, Value, Value, Value)> {
+        let mut rows: Vec<(String, Value, Value, Value)> = s["iterations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|i| i["candidates"].as_array().unwrap().clone())
+            .chain(
+                s["baselines"]["flat"]
+                    .as_object()
+                    .unwrap()
+                    .values()
+                    .cloned(),
+            )
+            .chain(s["final"]["flat"]["seeds"].as_array().unwrap().clone())
+            .map(|c| {
+                (
+                    c["id"].as_str().unwrap().to_string(),
+                    c["fitness"].clone(),
+                    c["env_steps"].clone(),
+                    c["learning_auc"].clone(),
+                )
+            })
+            .collect();
+        rows.sort_by(|a, b| a.0.cmp(&b.0));
+        rows
+    };
+    assert_eq!(table(&slow).len(), 2 * 2 + 2 + 1);
+    assert_eq!(table(&slow), table(&fast));
+    assert_eq!(slow["scores"], fast["scores"]);
+    for id in ["flat/i0/feedback.md", "flat/i1/feedback.md"] {
+        assert_eq!(
+            std::fs::read_to_string(dir.path().join("slow").join(id)).unwrap(),
+            std::fs::read_to_string(dir.path().join("fast").join(id)).unwrap(),
+            "{id}"
+        );
+    }
 }
 
 #[test]

@@ -27,12 +27,13 @@ impl ManualBackend {
         })
     }
 
-    /// The prompt and reply paths for a request.
-    pub fn paths(&self, request: &ChatRequest) -> (PathBuf, PathBuf) {
-        let key = request_key(request, 0);
+    /// The prompt and reply paths of sample `index` of a request: each of K samples gets its own
+    /// pair, so a person can answer each with a different reward.
+    pub fn paths(&self, request: &ChatRequest, index: usize) -> (PathBuf, PathBuf) {
+        let key = request_key(request, index);
         (
-            self.dir.join(format!("{key}.prompt.md")),
-            self.dir.join(format!("{key}.reply.md")),
+            self.dir.join(format!("{key}-sample{index}.prompt.md")),
+            self.dir.join(format!("{key}-sample{index}.reply.md")),
         )
     }
 }
@@ -43,7 +44,11 @@ impl ChatBackend for ManualBackend {
     }
 
     fn complete(&self, request: &ChatRequest) -> Result<ChatReply, LlmError> {
-        let (prompt, reply) = self.paths(request);
+        self.complete_sample(request, 0)
+    }
+
+    fn complete_sample(&self, request: &ChatRequest, index: usize) -> Result<ChatReply, LlmError> {
+        let (prompt, reply) = self.paths(request, index);
         let mut text = String::new();
         for m in &request.messages {
             text.push_str(&format!(
@@ -56,7 +61,7 @@ impl ChatBackend for ManualBackend {
             ));
         }
         text.push_str(&format!(
-            "=== paste the model's full answer into {} ===\n",
+            "=== sample {index} of this request: paste the model's full answer into {} ===\n",
             reply.display()
         ));
         std::fs::write(&prompt, text)

@@ -45,14 +45,21 @@ pub struct Templates {
     pub reflection: String,
     /// Code-format tip, inserted as `{code_tip}`.
     pub code_tip: String,
+    /// The rules of reward code, inserted as `{interface_rules}`. Shared by both methods: what
+    /// compiles is a fact of the environment, not part of a method.
+    pub rules: String,
 }
 
-const FILES: [&str; 4] = [
+const FILES: [&str; 5] = [
     "system.md",
     "initial_user.md",
     "reflection.md",
     "code_tip.md",
+    "rules.md",
 ];
+
+/// The shared rules template (`prompts/rules.md`).
+const RULES: &str = include_str!("../../../prompts/rules.md");
 
 impl Templates {
     /// The built-in templates (`prompts/<method>/`).
@@ -63,18 +70,20 @@ impl Templates {
                 initial_user: include_str!("../../../prompts/stride/initial_user.md").into(),
                 reflection: include_str!("../../../prompts/stride/reflection.md").into(),
                 code_tip: include_str!("../../../prompts/stride/code_tip.md").into(),
+                rules: RULES.into(),
             },
             Method::Eureka => Templates {
                 system: include_str!("../../../prompts/eureka/system.md").into(),
                 initial_user: include_str!("../../../prompts/eureka/initial_user.md").into(),
                 reflection: include_str!("../../../prompts/eureka/reflection.md").into(),
                 code_tip: include_str!("../../../prompts/eureka/code_tip.md").into(),
+                rules: RULES.into(),
             },
         }
     }
 
     /// The built-in templates with any of `system.md`, `initial_user.md`, `reflection.md`,
-    /// `code_tip.md` found in `dir` replacing them.
+    /// `code_tip.md`, `rules.md` found in `dir` replacing them.
     pub fn with_overrides(method: Method, dir: &Path) -> Result<Templates, LlmError> {
         let mut t = Templates::builtin(method);
         if !dir.is_dir() {
@@ -88,6 +97,7 @@ impl Templates {
             &mut t.initial_user,
             &mut t.reflection,
             &mut t.code_tip,
+            &mut t.rules,
         ]) {
             let p = dir.join(name);
             if p.exists() {
@@ -109,6 +119,21 @@ pub fn state_fill_source() -> &'static str {
         .find("    fn record_frame")
         .map_or(env.len(), |e| start + e);
     &env[start..end]
+}
+
+/// The rules template with the validator's own lists and limits filled in.
+pub fn interface_rules(template: &str) -> String {
+    fill(
+        template,
+        &[
+            ("allowed_methods", stride_reward::rules_text().trim_end()),
+            ("max_terms", &stride_reward::MAX_TERMS.to_string()),
+            ("max_term_name", &stride_reward::MAX_TERM_NAME.to_string()),
+            ("max_array_len", &stride_reward::MAX_ARRAY_LEN.to_string()),
+        ],
+    )
+    .trim_end()
+    .to_string()
 }
 
 /// Everything the templates can refer to.
@@ -170,6 +195,15 @@ impl Context<'_> {
                 stride_reward::prelude::HELPERS_RS.trim_end().to_string(),
             ),
             ("code_tip", t.code_tip.trim().to_string()),
+            ("interface_rules", interface_rules(&t.rules)),
+            (
+                "interface_source",
+                format!(
+                    "{}\n\n{}",
+                    stride_reward::prelude::PROGRESS_RS.trim_end(),
+                    stride_reward::prelude::TERMS_RS.trim_end()
+                ),
+            ),
         ]
     }
 

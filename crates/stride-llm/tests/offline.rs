@@ -23,7 +23,7 @@ fn reflection(task: &str, answer: &str, feedback: &str) -> ChatRequest {
 }
 
 fn code(reply: &str) -> String {
-    stride_reward::extract_reward(reply).expect("a fenced reward block")
+    stride_reward::extract_reward(reply, false).expect("a fenced reward block")
 }
 
 #[test]

@@ -67,7 +67,8 @@ fn recorded_replies_replay_in_order_per_request() {
 #[test]
 fn manual_backend_writes_the_prompt_and_waits_for_the_reply_file() {
     let dir = tempfile::tempdir().unwrap();
-    let m = ManualBackend::new(dir.path(), Duration::from_secs(10)).unwrap();
+    // The folder is made when missing.
+    let m = ManualBackend::new(&dir.path().join("new/folder"), Duration::from_secs(10)).unwrap();
     let req = ChatRequest {
         messages: vec![
             Message::new(Role::System, "sys"),
@@ -76,7 +77,13 @@ fn manual_backend_writes_the_prompt_and_waits_for_the_reply_file() {
         temperature: 1.0,
         max_tokens: 10,
     };
-    let (prompt, reply) = m.paths(&req);
+    let (prompt, reply) = m.paths(&req, 0);
+    // K samples of one request are K prompt files, each answered on its own.
+    let (p1, r1) = m.paths(&req, 1);
+    assert_ne!(p1, prompt);
+    assert!(p1.to_string_lossy().ends_with("-sample1.prompt.md"));
+    std::fs::write(&r1, "second design\n").unwrap();
+    assert_eq!(m.complete_sample(&req, 1).unwrap().text, "second design\n");
     let writer = std::thread::spawn(move || {
         while !prompt.exists() {
             std::thread::sleep(Duration::from_millis(20));

@@ -101,7 +101,7 @@ impl Checker {
 
     /// Checks a raw LLM reply: extraction first.
     pub fn check_reply(&self, reply: &str, spec: &RobotSpec) -> Verdict {
-        match crate::extract::extract_reward(reply) {
+        match crate::extract::extract_reward(reply, false) {
             Ok(code) => self.check_source(&code, spec),
             Err(f) => Verdict::failed(f, None, false),
         }
@@ -226,7 +226,7 @@ fn panic_message(stderr: &str) -> Option<String> {
                 .and_then(|r| r.split(':').next())
                 .and_then(|n| n.parse::<usize>().ok())
             {
-                Some(line) => format!("line {}", line.saturating_sub(1).max(1)),
+                Some(line) => format!("line {}", line.max(1)),
                 None => loc.to_string(),
             };
             return Some(format!("panicked at {loc}: {msg}"));

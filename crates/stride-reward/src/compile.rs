@@ -52,7 +52,7 @@ pub extern "C" fn stride_reward_layout_v1() -> u64 {
 pub extern "C" fn stride_reward_v1(s: *const State, p: *const Progress, t: *mut Terms, out: *mut f64) -> i32 {
     // SAFETY: the host passes valid, aligned, exclusive pointers for the duration of the call.
     let (s, p, t) = unsafe { (&*s, &*p, &mut *t) };
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| candidate::compute_reward(s, p, t))) {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| candidate::stride_entry(s, p, t))) {
         Ok(v) => {
             // SAFETY: as above.
             unsafe { *out = v };
@@ -63,8 +63,15 @@ pub extern "C" fn stride_reward_v1(s: *const State, p: *const Progress, t: *mut 
 }
 "#;
 
-/// Lines the compiler adds before the candidate's first line in `candidate.rs`.
-const CANDIDATE_HEADER_LINES: usize = 1;
+/// What follows the candidate's own text in `candidate.rs`. Nothing comes before it, so rustc's
+/// line numbers are the candidate's and a leading `//!` comment or `#![allow(…)]` stays valid;
+/// the shim lets `compute_reward` be written with or without `pub`.
+const CANDIDATE_FOOTER: &str = "
+use crate::prelude::*;
+pub(crate) fn stride_entry(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    compute_reward(s, p, t)
+}
+";
 
 /// How to compile candidates.
 #[derive(Debug, Clone)]
@@ -122,7 +129,7 @@ impl Compiler {
     /// Compiles `source` (an already validated candidate) for `spec`'s prelude.
     pub fn compile(&self, source: &str, spec: &RobotSpec) -> Result<CompiledReward, Failure> {
         let robot = robot_constants(spec);
-        let candidate = format!("use crate::prelude::*;\n{source}");
+        let candidate = format!("{source}\n{CANDIDATE_FOOTER}");
         let mut h = Sha256::new();
         for part in [
             LIB_RS,
@@ -268,6 +275,8 @@ impl Compiler {
 /// rustc's JSON diagnostics → one line per error located in the candidate, with its own line numbers.
 pub fn candidate_diagnostics(json_lines: &str) -> String {
     let mut out = Vec::new();
+    // An error located outside the candidate (in the generated wrapper) still names the cause.
+    let mut elsewhere: Option<String> = None;
     for line in json_lines.lines() {
         let Ok(d) = serde_json::from_str::<serde_json::Value>(line) else {
             continue;
@@ -281,13 +290,13 @@ pub fn candidate_diagnostics(json_lines: &str) -> String {
             .iter()
             .find(|s| s["is_primary"] == true && s["file_name"] == "candidate.rs");
         let Some(span) = primary else {
-            if message.starts_with("aborting") || spans.is_empty() {
-                continue;
+            if !message.starts_with("aborting") {
+                elsewhere.get_or_insert_with(|| message.to_string());
             }
             continue;
         };
         let line_no = span["line_start"].as_u64().unwrap_or(1) as usize;
-        let line_no = line_no.saturating_sub(CANDIDATE_HEADER_LINES).max(1);
+        let line_no = line_no.max(1);
         let col = span["column_start"].as_u64().unwrap_or(1);
         let mut text = format!("line {line_no}, column {col}: error: {message}");
         if let Some(label) = span["label"].as_str() {
@@ -305,6 +314,11 @@ pub fn candidate_diagnostics(json_lines: &str) -> String {
         if out.len() == 8 {
             break;
         }
+    }
+    if out.is_empty()
+        && let Some(m) = elsewhere
+    {
+        return format!("error in the code that calls the reward: {m}");
     }
     out.join("\n")
 }

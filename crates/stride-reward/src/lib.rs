@@ -36,6 +36,7 @@ pub use reward::{BuiltinReward, HUMAN, Reward, RewardFn, SPARSE, builtin};
 pub use smoke::{SmokeReport, smoke_states, smoke_test};
 pub use terms::{MAX_TERM_NAME, MAX_TERMS, Terms};
 pub use validate::{
-    ALLOWED_METHODS, ENTRY_SIGNATURE, MAX_ARRAY_LEN, Violation, validate, violations,
+    ALLOWED_ATTRIBUTES, ALLOWED_METHODS, ENTRY_SIGNATURE, MAX_ARRAY_LEN, MAX_NESTING,
+    MAX_SOURCE_BYTES, Violation, is_allowed_method, rules_text, validate, violations,
 };
 pub use worker::run_smoke;

@@ -16,107 +16,232 @@ pub const MAX_ARRAY_LEN: u64 = 1024;
 pub const ENTRY_SIGNATURE: &str =
     "fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64";
 
-/// Methods a reward may call: f64 arithmetic, iterator adaptors, slices, and `Terms::add`.
-pub const ALLOWED_METHODS: &[&str] = &[
-    // f64 / integer math
-    "abs",
-    "sqrt",
-    "cbrt",
-    "exp",
-    "exp2",
-    "exp_m1",
-    "ln",
-    "ln_1p",
-    "log",
-    "log10",
-    "log2",
-    "powi",
-    "powf",
-    "sin",
-    "cos",
-    "tan",
-    "sinh",
-    "cosh",
-    "tanh",
-    "asin",
-    "acos",
-    "atan",
-    "atan2",
-    "min",
-    "max",
-    "clamp",
-    "signum",
-    "floor",
-    "ceil",
-    "round",
-    "trunc",
-    "fract",
-    "hypot",
-    "mul_add",
-    "recip",
-    "copysign",
-    "rem_euclid",
-    "is_finite",
-    "is_nan",
-    "is_sign_negative",
-    "is_sign_positive",
-    "to_radians",
-    "to_degrees",
-    "total_cmp",
-    "partial_cmp",
-    "saturating_sub",
-    "saturating_add",
-    "wrapping_add",
-    "pow",
-    "min_by",
-    "max_by",
-    // iterators and slices
-    "iter",
-    "into_iter",
-    "map",
-    "filter",
-    "filter_map",
-    "zip",
-    "enumerate",
-    "take",
-    "skip",
-    "step_by",
-    "chain",
-    "rev",
-    "sum",
-    "product",
-    "fold",
-    "any",
-    "all",
-    "count",
-    "cloned",
-    "copied",
-    "len",
-    "is_empty",
-    "get",
-    "first",
-    "last",
-    "position",
-    "find",
-    "max_by_key",
-    "min_by_key",
-    "reduce",
-    "windows",
-    "chunks",
-    "contains",
-    "collect",
-    "push",
-    "to_vec",
-    // Option / Result of the above
-    "unwrap_or",
-    "unwrap_or_default",
-    "is_some",
-    "is_none",
-    // Terms
-    "add",
-    "value",
-    "name",
+/// Methods a reward may call, by the type they belong to. None reaches outside the process: they
+/// compute on numbers, tuples, slices, iterators, `Option` and the reward's own `Terms`. The
+/// prompt lists them (see [`rules_text`]), so the model knows the set before it writes.
+pub const ALLOWED_METHODS: &[(&str, &[&str])] = &[
+    (
+        "f64 and integers",
+        &[
+            "abs",
+            "abs_diff",
+            "acos",
+            "acosh",
+            "asin",
+            "asinh",
+            "atan",
+            "atan2",
+            "atanh",
+            "cbrt",
+            "ceil",
+            "clamp",
+            "copysign",
+            "cos",
+            "cosh",
+            "div_euclid",
+            "exp",
+            "exp2",
+            "exp_m1",
+            "floor",
+            "fract",
+            "hypot",
+            "is_finite",
+            "is_infinite",
+            "is_nan",
+            "is_normal",
+            "is_sign_negative",
+            "is_sign_positive",
+            "ln",
+            "ln_1p",
+            "log",
+            "log10",
+            "log2",
+            "max",
+            "min",
+            "mul_add",
+            "pow",
+            "powf",
+            "powi",
+            "recip",
+            "rem_euclid",
+            "round",
+            "signum",
+            "sin",
+            "sin_cos",
+            "sinh",
+            "sqrt",
+            "tan",
+            "tanh",
+            "to_degrees",
+            "to_radians",
+            "total_cmp",
+            "partial_cmp",
+            "cmp",
+            "trunc",
+            "saturating_add",
+            "saturating_sub",
+            "saturating_mul",
+            "wrapping_add",
+            "wrapping_sub",
+            "wrapping_mul",
+            "checked_add",
+            "checked_sub",
+            "checked_div",
+            "is_positive",
+            "is_negative",
+            "count_ones",
+            "eq",
+            "ne",
+            "lt",
+            "le",
+            "gt",
+            "ge",
+        ],
+    ),
+    (
+        "iterators",
+        &[
+            "iter",
+            "iter_mut",
+            "into_iter",
+            "map",
+            "filter",
+            "filter_map",
+            "flat_map",
+            "flatten",
+            "zip",
+            "enumerate",
+            "take",
+            "take_while",
+            "skip",
+            "skip_while",
+            "step_by",
+            "chain",
+            "rev",
+            "sum",
+            "product",
+            "fold",
+            "any",
+            "all",
+            "count",
+            "cloned",
+            "copied",
+            "position",
+            "find",
+            "find_map",
+            "max_by",
+            "min_by",
+            "max_by_key",
+            "min_by_key",
+            "reduce",
+            "last",
+            "nth",
+            "next",
+            "peekable",
+            "peek",
+            "scan",
+            "inspect",
+            "collect",
+            "for_each",
+        ],
+    ),
+    (
+        "arrays, slices and Vec",
+        &[
+            "len",
+            "is_empty",
+            "get",
+            "get_mut",
+            "first",
+            "last_mut",
+            "first_mut",
+            "windows",
+            "chunks",
+            "contains",
+            "push",
+            "pop",
+            "to_vec",
+            "clone",
+            "fill",
+            "swap",
+            "reverse",
+            "split_at",
+            "sort_by",
+            "sort_unstable_by",
+            "sort_by_key",
+            "extend",
+            "extend_from_slice",
+            "truncate",
+            "clear",
+            "as_slice",
+            "as_mut_slice",
+        ],
+    ),
+    (
+        "Option and bool",
+        &[
+            "unwrap_or",
+            "unwrap_or_default",
+            "unwrap_or_else",
+            "map_or",
+            "map_or_else",
+            "is_some",
+            "is_none",
+            "and_then",
+            "or",
+            "or_else",
+            "filter",
+            "then",
+            "then_some",
+            "ok_or",
+            "copied",
+            "cloned",
+            "is_some_and",
+        ],
+    ),
+    ("Terms", &["add", "value", "name"]),
 ];
+
+/// Attributes that change nothing a reward can do (documentation, inlining hints, lint levels);
+/// everything else stays refused.
+pub const ALLOWED_ATTRIBUTES: &[&str] = &["doc", "inline", "cold", "must_use", "allow"];
+
+/// Longest candidate source the validator parses \[bytes\]; real rewards are 2–12 KiB.
+pub const MAX_SOURCE_BYTES: usize = 256 * 1024;
+
+/// Deepest nesting of `(`, `[`, `{` the validator parses. `syn` recurses once per level, so a
+/// reply nested 20 000 deep would overflow the stack; real rewards stay below 15.
+pub const MAX_NESTING: usize = 128;
+
+/// Whether `.name()` is an allowed method.
+pub fn is_allowed_method(name: &str) -> bool {
+    ALLOWED_METHODS.iter().any(|(_, m)| m.contains(&name))
+}
+
+/// The rules of reward code as the prompt states them, generated from the validator's own lists
+/// so the two cannot drift apart.
+pub fn rules_text() -> String {
+    let mut out = String::new();
+    for (kind, methods) in ALLOWED_METHODS {
+        out.push_str(&format!("  - {kind}: {}\n", methods.join(", ")));
+    }
+    out
+}
+
+/// A remedy for methods models commonly reach for that are not allowed.
+fn method_remedy(name: &str) -> &'static str {
+    match name {
+        "unwrap" | "expect" => "use `.unwrap_or(0.0)` (or `match`) so the reward cannot panic",
+        "to_string" | "to_owned" | "format" | "as_str" => {
+            "strings are not needed: term names are string literals, `t.add(\"name\", v)`"
+        }
+        "as_ptr" | "as_mut_ptr" | "leak" => "work with references and indices",
+        "norm" | "dot" | "length" | "magnitude" => {
+            "write it out, e.g. `(v[0] * v[0] + v[1] * v[1]).sqrt()` or the helpers `norm3`/`norm_xy`"
+        }
+        _ => "use the f64, iterator, slice and Option methods listed in the rules, or the helpers",
+    }
+}
 
 /// Multi-segment paths a reward may name (constants of f64 and friends).
 const ALLOWED_PATH_PREFIXES: &[&str] = &[
@@ -177,6 +302,63 @@ pub fn validate(source: &str) -> Result<(), Failure> {
 
 /// Every violation in `source`, in source order.
 pub fn violations(source: &str) -> Vec<Violation> {
+    if source.len() > MAX_SOURCE_BYTES {
+        return vec![Violation {
+            line: 1,
+            column: 1,
+            message: format!(
+                "the reward is {} KiB; keep it under {} KiB (one function and a few helpers)",
+                source.len() / 1024,
+                MAX_SOURCE_BYTES / 1024
+            ),
+        }];
+    }
+    if let Some((line, column)) = too_deep(source) {
+        return vec![Violation {
+            line,
+            column,
+            message: format!(
+                "brackets nested deeper than {MAX_NESTING} levels: split the expression with `let` bindings"
+            ),
+        }];
+    }
+    // syn recurses per operator of a chain as well as per bracket; a thread with a large stack
+    // keeps any reply within the size limit from overflowing it.
+    let owned = source.to_string();
+    std::thread::Builder::new()
+        .stack_size(256 << 20)
+        .spawn(move || parse_and_check(&owned))
+        .ok()
+        .and_then(|h| h.join().ok())
+        .unwrap_or_else(|| {
+            vec![Violation {
+                line: 1,
+                column: 1,
+                message: "the validator could not parse the reward: simplify it".into(),
+            }]
+        })
+}
+
+/// Where the bracket nesting first exceeds [`MAX_NESTING`], counting outside comments, strings
+/// and character literals.
+fn too_deep(source: &str) -> Option<(usize, usize)> {
+    let mut depth = 0usize;
+    for (c, line, column) in crate::extract::code_chars(source) {
+        match c {
+            '(' | '[' | '{' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Some((line, column));
+                }
+            }
+            ')' | ']' | '}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    None
+}
+
+fn parse_and_check(source: &str) -> Vec<Violation> {
     let file = match syn::parse_file(source) {
         Ok(f) => f,
         Err(e) => {
@@ -188,14 +370,23 @@ pub fn violations(source: &str) -> Vec<Violation> {
             }];
         }
     };
-    let mut v = Validator { out: Vec::new() };
+    let mut v = Validator {
+        out: Vec::new(),
+        lengths: Vec::new(),
+    };
     let mut entry = false;
     for item in &file.items {
-        if let syn::Item::Fn(f) = item
-            && f.sig.ident == "compute_reward"
-        {
-            entry = true;
-            v.check_entry(&f.sig);
+        match item {
+            syn::Item::Fn(f) if f.sig.ident == "compute_reward" => {
+                entry = true;
+                v.check_entry(&f.sig);
+            }
+            syn::Item::Const(c) => {
+                if let Some(n) = v.const_value(&c.expr) {
+                    v.lengths.push((c.ident.to_string(), n));
+                }
+            }
+            _ => {}
         }
     }
     v.visit_file(&file);
@@ -208,12 +399,30 @@ pub fn violations(source: &str) -> Vec<Violation> {
     }
     v.out.sort_by_key(|x| (x.line, x.column));
     v.out.dedup();
+    drop_deep(file);
     v.out
+}
+
+/// Drops a syntax tree on the current (large-stack) thread; dropping is as recursive as parsing.
+fn drop_deep(file: syn::File) {
+    drop(file);
 }
 
 struct Validator {
     out: Vec<Violation>,
+    /// Lengths a reward may use in `[x; N]` and `[T; N]`: the robot's constants (at their largest)
+    /// and the candidate's own integer `const`s.
+    lengths: Vec<(String, u64)>,
 }
+
+/// The robot constants usable as array lengths, at the largest value any robot gives them.
+const ROBOT_LENGTHS: &[(&str, u64)] = &[
+    ("MAX_JOINTS", stride_sim::state::MAX_JOINTS as u64),
+    ("MAX_FEET", stride_sim::state::MAX_FEET as u64),
+    ("MAX_TERMS", crate::terms::MAX_TERMS as u64),
+    ("NUM_JOINTS", stride_sim::state::MAX_JOINTS as u64),
+    ("NUM_FEET", stride_sim::state::MAX_FEET as u64),
+];
 
 impl Validator {
     fn deny(&mut self, span: Span, message: String) {
@@ -250,26 +459,106 @@ impl Validator {
         }
     }
 
-    fn check_len(&mut self, e: &syn::Expr) {
-        let ok = match e {
+    /// The value of a length expression: integer literals, known constants, `+`, `*`, `-`, `/`
+    /// and parentheses, or `None` when it is anything else or larger than the limit.
+    fn const_value(&self, e: &syn::Expr) -> Option<u64> {
+        let v = match e {
             syn::Expr::Lit(syn::ExprLit {
                 lit: syn::Lit::Int(i),
                 ..
-            }) => i.base10_parse::<u64>().is_ok_and(|n| n <= MAX_ARRAY_LEN),
-            syn::Expr::Path(p) => p.path.get_ident().is_some_and(|i| {
-                [
-                    "MAX_JOINTS",
-                    "MAX_FEET",
-                    "MAX_TERMS",
-                    "NUM_JOINTS",
-                    "NUM_FEET",
-                ]
-                .contains(&i.to_string().as_str())
-            }),
-            _ => false,
+            }) => i.base10_parse::<u64>().ok()?,
+            syn::Expr::Path(p) => {
+                let name = p.path.get_ident()?.to_string();
+                ROBOT_LENGTHS
+                    .iter()
+                    .map(|(n, v)| (*n, *v))
+                    .chain(self.lengths.iter().map(|(n, v)| (n.as_str(), *v)))
+                    .find(|(n, _)| *n == name)?
+                    .1
+            }
+            syn::Expr::Paren(p) => self.const_value(&p.expr)?,
+            syn::Expr::Binary(b) => {
+                let (l, r) = (self.const_value(&b.left)?, self.const_value(&b.right)?);
+                match b.op {
+                    syn::BinOp::Add(_) => l.checked_add(r)?,
+                    syn::BinOp::Mul(_) => l.checked_mul(r)?,
+                    syn::BinOp::Sub(_) => l.checked_sub(r)?,
+                    syn::BinOp::Div(_) => l.checked_div(r)?,
+                    _ => return None,
+                }
+            }
+            _ => return None,
         };
+        (v <= MAX_ARRAY_LEN).then_some(v)
+    }
+
+    fn check_len(&mut self, e: &syn::Expr) {
+        if self.const_value(e).is_none() {
+            self.deny(
+                e.span(),
+                format!(
+                    "array lengths must be constant and at most {MAX_ARRAY_LEN}: an integer literal, NUM_JOINTS, NUM_FEET, MAX_JOINTS, MAX_FEET, a `const N: usize = 4;` of your own, or `+`/`*` of these"
+                ),
+            );
+        }
+    }
+
+    /// Attributes that change nothing pass; `///` doc comments are `#[doc = "…"]` and pass too.
+    fn check_attribute(&mut self, a: &syn::Attribute) {
+        let name = a
+            .path()
+            .segments
+            .iter()
+            .map(|s| s.ident.to_string())
+            .collect::<Vec<_>>()
+            .join("::");
+        let ok = a.path().segments.len() == 1
+            && ALLOWED_ATTRIBUTES.contains(&name.as_str())
+            && match &a.meta {
+                syn::Meta::Path(_) => name != "doc" && name != "allow",
+                // `doc = "text"` only: `#[doc = include_str!(…)]` reads a file at compile time.
+                syn::Meta::NameValue(nv) => {
+                    (name == "doc" || name == "must_use")
+                        && matches!(
+                            &nv.value,
+                            syn::Expr::Lit(syn::ExprLit {
+                                lit: syn::Lit::Str(_),
+                                ..
+                            })
+                        )
+                }
+                // `inline(always)`, `allow(dead_code, clippy::foo)`: paths only, no macros.
+                syn::Meta::List(l) => {
+                    (name == "inline" || name == "allow")
+                        && l
+                            .parse_args_with(
+                                syn::punctuated::Punctuated::<syn::Path, syn::Token![,]>::parse_terminated,
+                            )
+                            .is_ok_and(|paths| {
+                                // Lint levels only; `unsafe_code` is forbidden around every
+                                // candidate and stays so.
+                                if name == "allow" {
+                                    paths.iter().all(|p| {
+                                        !quote::ToTokens::to_token_stream(p)
+                                            .to_string()
+                                            .contains("unsafe")
+                                    })
+                                } else {
+                                    paths.len() == 1
+                                        && paths[0]
+                                            .get_ident()
+                                            .is_some_and(|i| i == "always" || i == "never")
+                                }
+                            })
+                }
+            };
         if !ok {
-            self.deny(e.span(), format!("array lengths must be a literal of at most {MAX_ARRAY_LEN} (or MAX_JOINTS / MAX_FEET)"));
+            self.deny(
+                a.span(),
+                format!(
+                    "attribute `#[{name}…]` is not allowed: only doc comments, #[inline], #[cold], #[must_use] and #[allow(…)] are accepted; remove it"
+                ),
+            );
         }
     }
 
@@ -297,21 +586,27 @@ impl Validator {
 
 impl<'ast> Visit<'ast> for Validator {
     fn visit_attribute(&mut self, a: &'ast syn::Attribute) {
-        self.deny(
-            a.span(),
-            "attributes (`#[...]`, `#![...]`) are not allowed; remove them".into(),
-        );
+        self.check_attribute(a);
     }
 
     fn visit_item_fn(&mut self, f: &'ast syn::ItemFn) {
         if f.sig.unsafety.is_some() {
-            self.deny(f.sig.span(), "`unsafe fn` is not allowed".into());
+            self.deny(
+                f.sig.span(),
+                "`unsafe fn` is not allowed: write a plain `fn`".into(),
+            );
         }
         if f.sig.abi.is_some() {
-            self.deny(f.sig.span(), "`extern` functions are not allowed".into());
+            self.deny(
+                f.sig.span(),
+                "`extern` functions are not allowed: write a plain `fn`".into(),
+            );
         }
         if f.sig.asyncness.is_some() {
-            self.deny(f.sig.span(), "`async fn` is not allowed".into());
+            self.deny(
+                f.sig.span(),
+                "`async fn` is not allowed: write a plain `fn`".into(),
+            );
         }
         visit::visit_item_fn(self, f);
     }
@@ -319,7 +614,7 @@ impl<'ast> Visit<'ast> for Validator {
     fn visit_item(&mut self, i: &'ast syn::Item) {
         // The same rules at the top level and inside function bodies.
         let reason = match i {
-            syn::Item::Fn(_) | syn::Item::Const(_) => None,
+            syn::Item::Fn(_) | syn::Item::Const(_) | syn::Item::Type(_) => None,
             syn::Item::Use(_) => Some(
                 "`use` is not allowed: State, Progress, Terms, the joint constants and the helpers are already in scope",
             ),
@@ -329,7 +624,13 @@ impl<'ast> Visit<'ast> for Validator {
             }
             syn::Item::Macro(_) => Some("macros are not allowed: write plain functions"),
             syn::Item::Static(_) => Some("`static` is not allowed: use `const` or local variables"),
-            _ => Some("only `fn` and `const` items are allowed"),
+            syn::Item::Struct(_) | syn::Item::Enum(_) | syn::Item::Union(_) => Some(
+                "only `fn`, `const` and `type` items are allowed: keep values in local variables, tuples or arrays instead of a struct or enum",
+            ),
+            syn::Item::Impl(_) | syn::Item::Trait(_) | syn::Item::TraitAlias(_) => Some(
+                "`impl` and `trait` are not allowed: write plain functions that take the values as arguments",
+            ),
+            _ => Some("only `fn`, `const` and `type` items are allowed"),
         };
         if let Some(r) = reason {
             self.deny(i.span(), r.into());
@@ -338,7 +639,11 @@ impl<'ast> Visit<'ast> for Validator {
     }
 
     fn visit_expr_unsafe(&mut self, e: &'ast syn::ExprUnsafe) {
-        self.deny(e.span(), "`unsafe` is not allowed".into());
+        self.deny(
+            e.span(),
+            "`unsafe` is not allowed: rewards are safe Rust; index arrays and use references"
+                .into(),
+        );
         visit::visit_expr_unsafe(self, e);
     }
 
@@ -349,13 +654,32 @@ impl<'ast> Visit<'ast> for Validator {
             .last()
             .map(|s| s.ident.to_string())
             .unwrap_or_default();
-        self.deny(m.span(), format!("macros (`{name}!`) are not allowed: write the expression directly (no println!, vec!, include_str!, env!, asm!)"));
+        let remedy = match name.as_str() {
+            "vec" => "use an array `[0.0; N]`, or `Vec::new()` and `push`",
+            "println" | "print" | "eprintln" | "eprint" | "dbg" | "format" | "write"
+            | "writeln" => "remove it: a reward cannot print; record values with `t.add`",
+            "assert" | "assert_eq" | "debug_assert" | "panic" | "unreachable" | "todo" => {
+                "use `if` and return a value instead of stopping"
+            }
+            "matches" => "use `match` or `if let`",
+            _ => "write the expression directly (no println!, vec!, include_str!, env!, asm!)",
+        };
+        self.deny(
+            m.span(),
+            format!("macros (`{name}!`) are not allowed: {remedy}"),
+        );
     }
 
     fn visit_expr_method_call(&mut self, e: &'ast syn::ExprMethodCall) {
         let name = e.method.to_string();
-        if !ALLOWED_METHODS.contains(&name.as_str()) {
-            self.deny(e.method.span(), format!("method `.{name}()` is not allowed: use f64 math (abs, sqrt, exp, min, max, clamp, powi, …), iterator adaptors or the helpers"));
+        if !is_allowed_method(&name) {
+            self.deny(
+                e.method.span(),
+                format!(
+                    "method `.{name}()` is not allowed: {}",
+                    method_remedy(&name)
+                ),
+            );
         }
         visit::visit_expr_method_call(self, e);
     }

@@ -183,7 +183,8 @@ pub struct TrainConfig {
     pub ppo: PpoConfig,
     /// Stop after this many environment steps. Default 20 M.
     pub total_steps: u64,
-    /// Also stop after this many minutes of wall time (the way search candidates are budgeted).
+    /// Wall-time guard: stop after this many minutes even if `total_steps` is not reached (the
+    /// summary then says `stopped_by_time`). Progress and the result depend on steps only.
     pub max_minutes: Option<f64>,
     /// Seed of environments, initialisation and sampling. Default 0.
     pub seed: u64,

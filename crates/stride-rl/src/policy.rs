@@ -2,8 +2,9 @@
 //! MLP, over one flat parameter vector `[actor | log_std | critic]`.
 //!
 //! [`PolicyNet`] is the small trait a GPU backend would implement; [`CpuPolicy`] is the CPU one,
-//! which splits every minibatch gradient across threads (data parallel, exact: the per-thread
-//! gradients are summed) because intra-GEMM threading does not pay at these sizes (nn.md §2).
+//! which splits every minibatch gradient into a fixed number of shards computed on a thread pool
+//! (data parallel: the per-shard gradients are summed in a fixed order, so the result is the same
+//! for any thread count) because intra-GEMM threading does not pay at these sizes.
 
 use serde::{Deserialize, Serialize};
 
@@ -105,11 +106,17 @@ struct Shard {
     d_value: Vec<f32>,
 }
 
+/// Every minibatch gradient is summed from this many shards, in shard order, whatever the thread
+/// count: float addition is not associative, so a shard per thread would make training depend on
+/// the machine's cores. Four shards keep up to four threads busy.
+pub const GRADIENT_SHARDS: usize = 4;
+
 impl CpuPolicy {
-    /// A policy over `params`, computing gradients on `threads` threads.
+    /// A policy over `params`, computing gradients on `threads` threads (the result does not
+    /// depend on `threads`).
     pub fn new(shape: ActorCritic, params: Vec<f32>, threads: usize) -> CpuPolicy {
         assert_eq!(params.len(), shape.num_params(), "parameter count");
-        let threads = threads.max(1);
+        let threads = threads.clamp(1, GRADIENT_SHARDS);
         let pool = (threads > 1).then(|| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -120,7 +127,7 @@ impl CpuPolicy {
             shape,
             params,
             act_ws: Default::default(),
-            shards: (0..threads).map(|_| Shard::default()).collect(),
+            shards: (0..GRADIENT_SHARDS).map(|_| Shard::default()).collect(),
             pool,
         }
     }

@@ -95,6 +95,8 @@ pub struct TrainSummary {
     pub last: Option<IterationMetrics>,
     /// Path of the final policy.
     pub policy: PathBuf,
+    /// Whether the wall-time guard (`max_minutes`) ended training before `total_steps`.
+    pub stopped_by_time: bool,
 }
 
 #[derive(Clone, Default)]
@@ -199,16 +201,21 @@ pub fn train(
         }
         .save(&path)
     };
+    // Progress is counted in steps only, so what the reward sees (`p.fraction`) and when training
+    // ends are the same on any machine; the wall-time guard only stops a training that would
+    // otherwise overrun, and says so (`stopped_by_time`).
+    let progress_of = |steps: u64| (steps as f64 / cfg.total_steps as f64).min(1.0);
+    let mut stopped_by_time = false;
     loop {
-        let progress_of = |steps: u64| {
-            let by_steps = steps as f64 / cfg.total_steps as f64;
-            let by_time = cfg
-                .max_minutes
-                .map_or(0.0, |m| start.elapsed().as_secs_f64() / (m * 60.0));
-            by_steps.max(by_time).min(1.0)
-        };
         let fraction = progress_of(env_steps);
         if fraction >= 1.0 {
+            break;
+        }
+        if cfg
+            .max_minutes
+            .is_some_and(|m| start.elapsed().as_secs_f64() >= m * 60.0)
+        {
+            stopped_by_time = true;
             break;
         }
         let t_iter = Instant::now();
@@ -372,5 +379,6 @@ pub fn train(
         elapsed_s: start.elapsed().as_secs_f64(),
         last,
         policy,
+        stopped_by_time,
     })
 }

@@ -81,19 +81,21 @@ impl Default for RunConfig {
     }
 }
 
-/// How much each stage may spend.
+/// How much each stage may spend. Budgets are environment steps, so a seed gives the same search
+/// on any machine; the minutes are guards that stop a training which would otherwise overrun (the
+/// candidate and the summary then say so, because its result depends on the machine's speed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BudgetConfig {
-    /// Wall time of one candidate's training \[min\]. Default 1.0.
-    pub candidate_minutes: f64,
-    /// Environment steps of one candidate's training (whichever ends first; a step budget makes
-    /// trainings reproducible). Default 1e9.
+    /// Environment steps of one candidate's training. Default 400 000 (131 PPO iterations of
+    /// 128 environments × 24 steps; about a minute on one core of the README's machine).
     pub candidate_steps: u64,
-    /// Wall time of each final training \[min\]. Default 5.0.
-    pub final_minutes: f64,
-    /// Environment steps of each final training. Default 1e10.
+    /// Wall-time guard of one candidate's training \[min\]. Default 10.
+    pub candidate_minutes: f64,
+    /// Environment steps of each final training. Default 4 000 000.
     pub final_steps: u64,
+    /// Wall-time guard of each final training \[min\]. Default 60.
+    pub final_minutes: f64,
     /// Held evaluation episodes per policy and terrain. Default 32.
     pub eval_episodes: usize,
     /// The reflection lists each statistic every this many training iterations. Default 10.
@@ -103,17 +105,18 @@ pub struct BudgetConfig {
     /// Train the human and sparse rewards on the candidate budget for the human-normalised
     /// score. Default true.
     pub baselines: bool,
-    /// Threads per training worker (0: the machine's cores divided by `jobs`). Default 0.
+    /// Threads per training worker (0: the machine's cores divided by `jobs`). Results do not
+    /// depend on it. Default 0.
     pub threads: usize,
 }
 
 impl Default for BudgetConfig {
     fn default() -> Self {
         BudgetConfig {
-            candidate_minutes: 1.0,
-            candidate_steps: 1_000_000_000,
-            final_minutes: 5.0,
-            final_steps: 10_000_000_000,
+            candidate_steps: 400_000,
+            candidate_minutes: 10.0,
+            final_steps: 4_000_000,
+            final_minutes: 60.0,
             eval_episodes: 32,
             epoch_freq: 10,
             repair_retries: 1,

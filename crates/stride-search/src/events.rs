@@ -32,6 +32,8 @@ pub enum Event<'a> {
         /// Mean forward speed of the latest training episodes \[m/s\].
         speed: f64,
     },
+    /// The run measured this machine and estimated its duration (new runs only).
+    Estimate(&'a crate::estimate::Estimate),
     /// The summary was rewritten.
     Summary(&'a Summary),
 }

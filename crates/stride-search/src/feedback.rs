@@ -87,6 +87,24 @@ impl TrainingStats {
         Ok(s)
     }
 
+    /// Area under the learning curve, normalised by its length: the training task score averaged
+    /// over iterations (each is the same number of steps), an iteration without finished
+    /// episodes counting the last value seen (0 before the first) \[m/s\].
+    pub fn learning_auc(&self) -> Option<f64> {
+        if self.iterations.is_empty() {
+            return None;
+        }
+        let mut last = 0.0;
+        let mut sum = 0.0;
+        for (v, has) in self.task_score.iter().zip(&self.has_episodes) {
+            if *has {
+                last = *v;
+            }
+            sum += last;
+        }
+        Some(sum / self.iterations.len() as f64)
+    }
+
     /// Mean correlation with the human reward over training.
     pub fn mean_human_corr(&self) -> Option<f64> {
         (!self.human_corr.is_empty())
@@ -277,6 +295,8 @@ pub fn stride_feedback(
 
 /// Eureka's policy feedback: each component's series with max/mean/min, the task score and the
 /// episode lengths, nothing else (no correlation, no fall rate, no errors of other candidates).
+/// The task score is the task's fitness, forward progress (mean forward speed), as Eureka's own
+/// humanoid task scores forward progress; the policy's held score closes it.
 pub fn eureka_feedback(stats_: &TrainingStats, eval: &Evaluation, epoch_freq: u64) -> String {
     let mut t = String::new();
     let every = epoch_freq as usize;
@@ -292,19 +312,23 @@ pub fn eureka_feedback(stats_: &TrainingStats, eval: &Evaluation, epoch_freq: u6
         );
         let _ = writeln!(t, "  series {}", list(&sampled(series, every)));
     }
-    let (max, mean, min) = stats(&stats_.success);
+    let (max, mean, min) = stats(&stats_.task_score);
     let _ = writeln!(
         t,
-        "task_score: {} max {max:.3} mean {mean:.3} min {min:.3}",
-        list(&sampled(&stats_.success, every))
+        "task_score (forward progress: mean forward speed, m/s): {} max {max:.3} mean {mean:.3} min {min:.3}",
+        list(&sampled(&stats_.task_score, every))
     );
     let (max, mean, min) = stats(&stats_.episode_length);
     let _ = writeln!(
         t,
-        "episode_lengths: {} max {max:.3} mean {mean:.3} min {min:.3}",
+        "episode_lengths (s): {} max {max:.3} mean {mean:.3} min {min:.3}",
         list(&sampled(&stats_.episode_length, every))
     );
-    let _ = writeln!(t, "success_rate {:.4}", eval.success_rate);
+    let _ = writeln!(
+        t,
+        "task_score of the trained policy: {:.4}",
+        eval.mean_speed
+    );
     t
 }
 
@@ -339,6 +363,8 @@ mod tests {
         let s = TrainingStats::load(&metrics(dir.path())).unwrap();
         assert_eq!(s.iterations.len(), 5);
         assert_eq!(s.mean_human_corr(), Some(0.5));
+        // Task score 0, 0.1, …, 0.4 over five equal iterations: mean 0.2.
+        assert!((s.learning_auc().unwrap() - 0.2).abs() < 1e-12);
         // Success is constant, so the correlation falls back to the task score.
         assert!((s.corr_with_success(&s.components["speed"]).unwrap() - 1.0).abs() < 1e-9);
         assert_eq!(s.corr_with_success(&s.components["alive"]), None);
@@ -379,6 +405,16 @@ mod tests {
         let e = eureka_feedback(&s, &eval, 2);
         assert!(!e.contains("corr") && !e.contains("E0425") && !e.contains("fall_rate"));
         assert_eq!(stride_llm::parse_feedback(&e).0.len(), 3);
+        // Eureka's task score is forward progress (0, 0.2, 0.4 sampled every 2), not the success
+        // rate (all zeros here), and the held score closes the feedback.
+        assert!(
+            e.contains("task_score (forward progress: mean forward speed, m/s): [0.000e0, 2.000e-1, 4.000e-1]"),
+            "{e}"
+        );
+        assert!(
+            e.contains("task_score of the trained policy: 0.4000"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -14,6 +14,7 @@
 
 mod config;
 mod error;
+mod estimate;
 mod events;
 pub mod feedback;
 mod search;
@@ -23,6 +24,7 @@ pub mod worker;
 
 pub use config::{BudgetConfig, LlmConfig, RunConfig};
 pub use error::SearchError;
+pub use estimate::{Estimate, estimate};
 pub use events::{Event, Quiet, SearchObserver};
 pub use search::{CONFIG_FILE, resume, run};
 pub use store::{CandidateRecord, STORE_FILE, Status, Store};

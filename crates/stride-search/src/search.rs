@@ -91,6 +91,12 @@ fn absolutise(cfg: &mut RunConfig) -> Result<(), SearchError> {
         })?;
         Ok(())
     };
+    if cfg.llm.backend == "manual"
+        && let Some(d) = &cfg.llm.dir
+    {
+        // The manual backend's folder is where prompts will appear: make it, do not demand it.
+        std::fs::create_dir_all(d).map_err(io(d))?;
+    }
     if cfg.task.exists() || stride_llm::Task::builtin(&cfg.task.to_string_lossy()).is_none() {
         abs(&mut cfg.task, "task")?;
     }
@@ -260,6 +266,23 @@ impl<'a> Runner<'a> {
     }
 
     fn go(self) -> Result<Summary, SearchError> {
+        if self.store.meta("estimate_s")?.is_none() {
+            let mut sim = self.sim.clone();
+            sim.terrain.kind = self.terrains[0]
+                .parse()
+                .map_err(|e: stride_sim::SimError| SearchError::Setup(e.to_string()))?;
+            let e = crate::estimate::estimate(
+                &self.cfg,
+                &self.spec,
+                &sim,
+                &self.train,
+                self.terrains.len(),
+                &self.dir.join(".probe"),
+            )?;
+            self.store
+                .set_meta("estimate_s", &format!("{}", e.total_s))?;
+            self.observer.event(&Event::Estimate(&e));
+        }
         for t in self.terrains.clone() {
             self.terrain(&t)?;
         }
@@ -303,12 +326,25 @@ impl<'a> Runner<'a> {
                 "eval_episodes": b.eval_episodes,
                 "repair_retries": b.repair_retries,
             }),
+            caveats: self.caveats(),
         };
         let summary = Summary::build(&head, &self.store, elapsed, &current, finished)?;
         summary.write(&self.dir)?;
         self.store.set_meta("elapsed_s", &format!("{elapsed}"))?;
         self.observer.event(&Event::Summary(&summary));
         Ok(summary)
+    }
+
+    /// What the summary must say about this configuration before anyone compares its figures.
+    fn caveats(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.cfg.llm.backend == "offline" {
+            out.push(match self.method {
+                Method::Stride => "rewards came from the offline proposer (a deterministic search over a term library), not an LLM".to_string(),
+                Method::Eureka => "rewards came from the offline proposer, whose revision rules read the fall rate, success rate and correlations of STRIDE's reflection; Eureka's feedback carries none of them, so a STRIDE-vs-Eureka comparison through it measures the proposer's parser, not the methods".to_string(),
+            });
+        }
+        out
     }
 
     fn terrain(&self, t: &str) -> Result<(), SearchError> {
@@ -565,6 +601,9 @@ impl<'a> Runner<'a> {
             episode_length_s: None,
             human_corr: None,
             train_s: None,
+            env_steps: None,
+            stopped_by_time: false,
+            learning_auc: None,
         }
     }
 
@@ -612,14 +651,10 @@ impl<'a> Runner<'a> {
                         rec.message = e.clone();
                         self.store.put_candidate(&rec)?;
                     }
-                    Ok(r) => match extract_reward(&r.text) {
+                    Ok(r) => match extract_reward(&r.text, r.truncated) {
                         Err(f) => {
                             rec.failure_class = Some(f.class.name().into());
-                            rec.message = if r.truncated {
-                                format!("{} (the reply was cut off at the token limit)", f.message)
-                            } else {
-                                f.message
-                            };
+                            rec.message = f.message;
                             self.store.put_candidate(&rec)?;
                         }
                         Ok(src) => self.check(&mut rec, &src)?,
@@ -843,10 +878,20 @@ impl<'a> Runner<'a> {
                 rec.fall_rate = Some(e.fall_rate);
                 rec.episode_length_s = Some(e.episode_length_s);
                 rec.human_corr = stats.mean_human_corr();
+                rec.env_steps = Some(trained.env_steps);
+                rec.stopped_by_time = trained.stopped_by_time;
+                rec.learning_auc = stats.learning_auc();
                 rec.message = format!(
                     "trained {} iterations, {} env steps in {:.1} s",
                     trained.iterations, trained.env_steps, trained.elapsed_s
                 );
+                if trained.stopped_by_time {
+                    rec.message.push_str(&format!(
+                        "; stopped by the {} min time guard before its {} step budget, so this result depends on the machine's speed",
+                        job.train.max_minutes.unwrap_or(0.0),
+                        job.train.total_steps
+                    ));
+                }
             }
         }
         self.store.put_candidate(rec)?;

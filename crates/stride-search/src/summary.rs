@@ -34,6 +34,12 @@ pub struct CandidateSummary {
     pub human_corr: Option<f64>,
     /// Training wall time \[s\].
     pub train_s: Option<f64>,
+    /// Environment steps trained.
+    pub env_steps: Option<u64>,
+    /// Whether the wall-time guard cut the training short of its step budget.
+    pub stopped_by_time: bool,
+    /// Mean training forward speed over the training (area under the learning curve) \[m/s\].
+    pub learning_auc: Option<f64>,
 }
 
 impl CandidateSummary {
@@ -53,6 +59,9 @@ impl CandidateSummary {
             fall_rate: c.fall_rate,
             human_corr: c.human_corr,
             train_s: c.train_s,
+            env_steps: c.env_steps,
+            stopped_by_time: c.stopped_by_time,
+            learning_auc: c.learning_auc,
         }
     }
 }
@@ -122,8 +131,17 @@ pub struct Scores {
     pub best_fitness: Option<f64>,
     /// Share of LLM replies (repairs included) that trained.
     pub code_success_rate: Option<f64>,
-    /// (best − sparse) / |human − sparse| fitness on the same budget.
+    /// (best − sparse) / (human − sparse) fitness on the same budget, only where the human
+    /// baseline beats the sparse one by [`HUMAN_MARGIN`]; else null and the reason in
+    /// `human_normalised_note`.
     pub human_normalised_score: Option<f64>,
+    /// Why the human-normalised score is null, when it is.
+    pub human_normalised_note: Option<String>,
+    /// Environment steps each searched candidate trained (the budget the success rates are at).
+    pub candidate_steps: Option<u64>,
+    /// Trainings of this terrain the wall-time guard cut short (their results depend on the
+    /// machine).
+    pub stopped_by_time: usize,
     /// Rows = iterations, columns = samples: held success rate of the sample's last attempt
     /// (null = failed).
     pub success_table: Vec<Vec<Option<f64>>>,
@@ -176,6 +194,33 @@ pub struct Summary {
     pub final_stage: BTreeMap<String, FinalSummary>,
     /// Scores per terrain.
     pub scores: BTreeMap<String, Scores>,
+    /// What a reader must know before comparing these figures with others.
+    pub caveats: Vec<String>,
+}
+
+/// How much faster (m/s of held fitness) the human baseline must be than the sparse one for the
+/// human-normalised score to mean anything: a smaller gap is within what one more seed changes at
+/// these budgets, and dividing by it rewards a broken baseline (seen: 2.3 with a human baseline
+/// below the sparse one).
+pub const HUMAN_MARGIN: f64 = 0.1;
+
+/// Human-normalised score, or why there is none.
+fn human_normalised(
+    best: Option<f64>,
+    human: Option<f64>,
+    sparse: Option<f64>,
+) -> (Option<f64>, Option<String>) {
+    match (best, human, sparse) {
+        (Some(b), Some(h), Some(sp)) if h - sp >= HUMAN_MARGIN => (Some((b - sp) / (h - sp)), None),
+        (Some(_), Some(h), Some(sp)) => (
+            None,
+            Some(format!(
+                "the human baseline ({h:.3} m/s) does not beat the sparse one ({sp:.3} m/s) by {HUMAN_MARGIN} m/s on this budget, so normalising by their gap would mean nothing"
+            )),
+        ),
+        (_, None, _) | (_, _, None) => (None, Some("no baselines were trained".into())),
+        (None, _, _) => (None, Some("no searched reward trained".into())),
+    }
 }
 
 /// The better of two trained candidates: higher fitness, then higher success rate, then the
@@ -221,6 +266,8 @@ pub struct SummaryHead<'a> {
     pub samples: u32,
     /// The budget, as configured.
     pub budget: serde_json::Value,
+    /// Caveats known before the run starts (see [`Summary::caveats`]).
+    pub caveats: Vec<String>,
 }
 
 impl Summary {
@@ -253,6 +300,7 @@ impl Summary {
             baselines: BTreeMap::new(),
             final_stage: BTreeMap::new(),
             scores: BTreeMap::new(),
+            caveats: head.caveats.clone(),
         };
         for t in head.terrains {
             let all = store.candidates(t)?;
@@ -349,12 +397,8 @@ impl Summary {
             let trained_llm = llm.iter().filter(|c| c.status == Status::Trained).count();
             let fitness_of = |k: &str| base.get(k).and_then(|c: &CandidateSummary| c.fitness);
             let best_fitness = best.and_then(|b| b.fitness);
-            let hns = match (best_fitness, fitness_of("human"), fitness_of("sparse")) {
-                (Some(b), Some(h), Some(sp)) if (h - sp).abs() > 1e-6 => {
-                    Some((b - sp) / (h - sp).abs())
-                }
-                _ => None,
-            };
+            let (hns, hns_note) =
+                human_normalised(best_fitness, fitness_of("human"), fitness_of("sparse"));
             let corrs: Vec<f64> = searched.iter().filter_map(|c| c.human_corr).collect();
             s.scores.insert(
                 t.clone(),
@@ -368,10 +412,19 @@ impl Summary {
                     code_success_rate: (!llm.is_empty())
                         .then(|| trained_llm as f64 / llm.len() as f64),
                     human_normalised_score: hns,
+                    human_normalised_note: hns_note,
+                    candidate_steps: of_kind("llm").filter_map(|c| c.env_steps).max(),
+                    stopped_by_time: all.iter().filter(|c| c.stopped_by_time).count(),
                     success_table: table,
                     mean_human_corr: mean(&corrs),
                 },
             );
+            let cut = all.iter().filter(|c| c.stopped_by_time).count();
+            if cut > 0 {
+                s.caveats.push(format!(
+                    "{t}: {cut} training(s) were stopped by the wall-time guard before their step budget, so this run's results depend on the machine's speed; raise budget.candidate_minutes / budget.final_minutes"
+                ));
+            }
             if !base.is_empty() {
                 s.baselines.insert(t.clone(), base);
             }
@@ -440,14 +493,20 @@ impl Summary {
                 }
             }
             if let Some(sc) = self.scores.get(t) {
+                let at = sc
+                    .candidate_steps
+                    .map_or(String::new(), |n| format!(" at {} k steps", n / 1000));
                 out.push_str(&format!(
-                    "max success score {} | best fitness {} m/s | code success rate {} | human-normalised score {} | mean corr. with human reward {}\n",
+                    "max success score {}{at} | best fitness {} m/s | code success rate {} | human-normalised score {} | mean corr. with human reward {}\n",
                     pct(sc.max_success_score),
                     num(sc.best_fitness),
                     pct(sc.code_success_rate),
                     num(sc.human_normalised_score),
                     num(sc.mean_human_corr)
                 ));
+                if let Some(n) = &sc.human_normalised_note {
+                    out.push_str(&format!("  (human-normalised score: {n})\n"));
+                }
             }
             if let Some(f) = self.final_stage.get(t) {
                 out.push_str(&format!(
@@ -467,6 +526,12 @@ impl Summary {
                     ));
                 }
             }
+        }
+        for c in &self.caveats {
+            out.push_str(&format!("\nnote: {c}"));
+        }
+        if !self.caveats.is_empty() {
+            out.push('\n');
         }
         out.push_str(&format!(
             "\nLLM: {} replies, {} + {} tokens, ${:.4}\nrun directory: {}\n",

@@ -60,6 +60,8 @@ pub struct Trained {
     pub cores_busy: f64,
     /// The final policy.
     pub policy: PathBuf,
+    /// Whether the wall-time guard ended training before its step budget.
+    pub stopped_by_time: bool,
 }
 
 impl Trained {
@@ -71,6 +73,7 @@ impl Trained {
             elapsed_s: s.elapsed_s,
             cores_busy: cpu_seconds / s.elapsed_s.max(1e-9),
             policy: s.policy,
+            stopped_by_time: s.stopped_by_time,
         }
     }
 }
