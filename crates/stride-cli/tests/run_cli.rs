@@ -749,3 +749,45 @@ fn run_errors_name_the_setting() {
         "bad.toml",
     );
 }
+
+#[test]
+fn manual_backend_makes_its_folder_and_asks_each_sample_in_its_own_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let manual = dir.path().join("not/yet/there");
+    let cfg = dir.path().join("manual.toml");
+    // Nobody answers: each request gives up after 2 s and the run stops, resumable.
+    std::fs::write(&cfg, "[llm]\ntimeout_s = 2.0\n").unwrap();
+    let out = stride(
+        &[
+            "run",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--llm",
+            &format!("manual:{}", manual.display()),
+            "--samples",
+            "3",
+            "--iterations",
+            "1",
+            "--no-baselines",
+            "--candidate-steps",
+            "512",
+            "--quiet",
+            "--out",
+            dir.path().join("run").to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("No such file"), "{err}");
+    assert!(err.contains("every request"), "{err}");
+    let mut prompts: Vec<String> = std::fs::read_dir(&manual)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".prompt.md"))
+        .collect();
+    assert_eq!(prompts.len(), 3, "{prompts:?}");
+    for i in 0..3 {
+        let name = format!("-sample{i}.prompt.md");
+        assert!(prompts.iter().any(|p| p.ends_with(&name)), "{prompts:?}");
+    }
+}

@@ -381,14 +381,10 @@ fn parse_and_check(source: &str) -> Vec<Violation> {
                 entry = true;
                 v.check_entry(&f.sig);
             }
-            syn::Item::Const(c) => {
-                if let Some(n) = v.const_value(&c.expr) {
-                    v.lengths.push((c.ident.to_string(), n));
-                }
-            }
             _ => {}
         }
     }
+    v.trust_own_lengths(&file);
     v.visit_file(&file);
     if !entry {
         v.out.push(Violation {
@@ -456,6 +452,38 @@ impl Validator {
                 sig.span(),
                 format!("wrong signature for compute_reward: expected `{ENTRY_SIGNATURE}`"),
             );
+        }
+    }
+
+    /// The candidate's own `const`s usable as array lengths: those defined once in the whole
+    /// source (a `const N` inside a function could otherwise shadow a trusted top-level one),
+    /// in order of definition. Defining one of the robot's constant names is refused, since the
+    /// candidate's definition would shadow the robot's at compile time.
+    fn trust_own_lengths(&mut self, file: &syn::File) {
+        struct Consts<'f>(Vec<&'f syn::ItemConst>);
+        impl<'f> Visit<'f> for Consts<'f> {
+            fn visit_item_const(&mut self, c: &'f syn::ItemConst) {
+                self.0.push(c);
+                visit::visit_item_const(self, c);
+            }
+        }
+        let mut all = Consts(Vec::new());
+        all.visit_file(file);
+        for c in &all.0 {
+            let name = c.ident.to_string();
+            if ROBOT_LENGTHS.iter().any(|(n, _)| *n == name) {
+                self.deny(
+                    c.ident.span(),
+                    format!(
+                        "`{name}` is one of the robot's constants: give your constant another name"
+                    ),
+                );
+                continue;
+            }
+            let once = all.0.iter().filter(|d| d.ident == c.ident).count() == 1;
+            if once && let Some(n) = self.const_value(&c.expr) {
+                self.lengths.push((name, n));
+            }
         }
     }
 

@@ -149,6 +149,17 @@ fn attributes_and_items_that_change_what_code_does_stay_refused_with_a_remedy() 
             "{src}: {v:?}"
         );
     }
+    // A small top-level const cannot be shadowed by a large one inside the body.
+    let shadow = format!(
+        "const N: usize = 4;\n{}",
+        body("const N: usize = 100000; let b = [0u8; N]; b[0] as f64")
+    );
+    let v = violations(&shadow);
+    assert!(
+        v.iter()
+            .any(|v| v.message.contains("array lengths must be constant")),
+        "{v:?}"
+    );
     for (code, needle) in [
         ("let x: Option<f64> = None; x.unwrap()", "unwrap_or(0.0)"),
         (
@@ -162,6 +173,11 @@ fn attributes_and_items_that_change_what_code_does_stay_refused_with_a_remedy() 
         (
             "const BIG: usize = 100000; let b = [0u8; BIG]; b[0] as f64",
             "at most 1024",
+        ),
+        // A trusted name cannot be redefined by the candidate.
+        (
+            "const NUM_JOINTS: usize = 100000; let b = [0u8; NUM_JOINTS]; b[0] as f64",
+            "robot's constants",
         ),
     ] {
         let v = violations(&body(code));
