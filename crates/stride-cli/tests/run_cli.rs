@@ -780,7 +780,7 @@ fn manual_backend_makes_its_folder_and_asks_each_sample_in_its_own_file() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("No such file"), "{err}");
     assert!(err.contains("every request"), "{err}");
-    let mut prompts: Vec<String> = std::fs::read_dir(&manual)
+    let prompts: Vec<String> = std::fs::read_dir(&manual)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|n| n.ends_with(".prompt.md"))
