@@ -63,6 +63,12 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
                 summary.cores_busy,
                 summary.policy.display()
             );
+            if summary.stopped_by_time {
+                println!(
+                    "note: stopped by the --max-minutes guard before the {} step budget",
+                    job.train.total_steps
+                );
+            }
             return Ok(());
         }
         Err(f) => f,

@@ -42,6 +42,9 @@ const COMPILE_ERROR: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &
     s.base_height + undefined_speed
 }";
 
+/// Prefix of a test-server reply sent with `finish_reason: "length"`.
+const TRUNCATED: &str = "[length]";
+
 fn fenced(code: &str) -> String {
     format!("Here is the reward.\n\n```rust\n{code}\n```\n")
 }
@@ -101,8 +104,13 @@ fn server(first: Vec<String>) -> (String, Arc<Mutex<Log>>) {
                     fenced(GOOD)
                 };
                 seen.lock().unwrap().requests.push(req);
+                // `[length]` marks a reply the server cut off at the token limit.
+                let (text, finish) = match text.strip_prefix(TRUNCATED) {
+                    Some(t) => (t.to_string(), "length"),
+                    None => (text, "stop"),
+                };
                 let reply = serde_json::json!({
-                    "choices": [{"message": {"role": "assistant", "content": text}, "finish_reason": "stop"}],
+                    "choices": [{"message": {"role": "assistant", "content": text}, "finish_reason": finish}],
                     "usage": {"prompt_tokens": 1000, "completion_tokens": 100}
                 })
                 .to_string();
@@ -790,4 +798,105 @@ fn manual_backend_makes_its_folder_and_asks_each_sample_in_its_own_file() {
         let name = format!("-sample{i}.prompt.md");
         assert!(prompts.iter().any(|p| p.ends_with(&name)), "{prompts:?}");
     }
+}
+
+#[test]
+fn the_time_guard_says_when_it_cut_a_training_short() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = tiny(dir.path(), 10_000_000);
+    args.extend(
+        [
+            "--iterations",
+            "1",
+            "--samples",
+            "1",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--candidate-minutes",
+            "0.002",
+            "--out",
+            run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    ok(&stride(&args));
+    let s = summary(&run);
+    let c = &candidates(&s, 0)[0];
+    assert_eq!(c["status"], "trained");
+    assert_eq!(c["stopped_by_time"], true, "{c}");
+    assert!(c["env_steps"].as_u64().unwrap() < 10_000_000);
+    assert_eq!(s["scores"]["flat"]["stopped_by_time"], 1);
+    assert!(
+        s["caveats"].as_array().unwrap().iter().any(|n| n
+            .as_str()
+            .unwrap()
+            .contains("depend on the machine's speed")),
+        "{}",
+        s["caveats"]
+    );
+    let rec = Store::open(&run)
+        .unwrap()
+        .candidate("flat/i0/s0a0")
+        .unwrap()
+        .unwrap();
+    assert!(rec.message.contains("time guard"), "{}", rec.message);
+}
+
+#[test]
+fn a_reply_cut_off_at_the_token_limit_is_repaired_not_replaced_by_the_block_it_quoted() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    // The model quotes a complete reward, then the server cuts its new one off: closed fences
+    // throughout, so only the finish reason tells.
+    let cut = format!(
+        "{TRUNCATED}The reward so far:\n{}\nThe improved one:\n```rust\npub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {{\n    let v = 1.0;\n```\n",
+        fenced(GOOD)
+    );
+    let (base, log) = server(vec![cut]);
+    let mut args = tiny(dir.path(), 512);
+    args.extend(http_args(&base));
+    args.extend(
+        [
+            "--iterations",
+            "1",
+            "--samples",
+            "1",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--out",
+            run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    ok(&stride(&args));
+    let s = summary(&run);
+    let it0 = candidates(&s, 0);
+    assert_eq!(it0.len(), 2, "{it0:?}");
+    assert_eq!(it0[0]["failure_class"], "extract");
+    assert!(
+        !run.join("flat/i0/s0a0/reward.rs").exists(),
+        "the quoted block was not trained"
+    );
+    assert_eq!(it0[1]["status"], "trained");
+    let store = Store::open(&run).unwrap();
+    let c = store.candidate("flat/i0/s0a0").unwrap().unwrap();
+    assert!(c.message.contains("token limit"), "{}", c.message);
+    let reqs = log.lock().unwrap().requests.clone();
+    let repair = reqs[1]["messages"].as_array().unwrap().last().unwrap()["content"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    assert!(repair.contains("cut off at the token limit"), "{repair}");
+    assert!(
+        store
+            .candidate("flat/i0/s0a1")
+            .unwrap()
+            .unwrap()
+            .source
+            .unwrap()
+            .contains("1.5 * s.base_lin_vel_world")
+    );
 }

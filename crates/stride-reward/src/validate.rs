@@ -376,12 +376,11 @@ fn parse_and_check(source: &str) -> Vec<Violation> {
     };
     let mut entry = false;
     for item in &file.items {
-        match item {
-            syn::Item::Fn(f) if f.sig.ident == "compute_reward" => {
-                entry = true;
-                v.check_entry(&f.sig);
-            }
-            _ => {}
+        if let syn::Item::Fn(f) = item
+            && f.sig.ident == "compute_reward"
+        {
+            entry = true;
+            v.check_entry(&f.sig);
         }
     }
     v.trust_own_lengths(&file);
@@ -395,13 +394,8 @@ fn parse_and_check(source: &str) -> Vec<Violation> {
     }
     v.out.sort_by_key(|x| (x.line, x.column));
     v.out.dedup();
-    drop_deep(file);
+    // The syntax tree is dropped here, on the large-stack thread: dropping recurses as parsing does.
     v.out
-}
-
-/// Drops a syntax tree on the current (large-stack) thread; dropping is as recursive as parsing.
-fn drop_deep(file: syn::File) {
-    drop(file);
 }
 
 struct Validator {
