@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use stride_reward::sandbox::deny_exec_and_network;
+use stride_reward::sandbox::{FsPolicy, seal};
 use stride_reward::{Checker, Compiler, Failure, FailureClass, LoadedReward, smoke_limits};
 use stride_rl::{RlError, TrainSetup};
 use stride_robot::RobotSpec;
@@ -95,12 +95,20 @@ pub fn worker_train(job_path: &Path) -> Result<()> {
         Ok(c) => c,
         Err(failure) => return finish(TrainResult::Failed { failure }),
     };
+    let mut out = Outputs::open(&job.out)?;
+    // Sealed before the candidate's library is loaded: read only the library and the robot's
+    // files, write only the job folder.
+    let fs = FsPolicy {
+        read: std::iter::once(compiled.library.clone())
+            .chain(job.robot.clone())
+            .collect(),
+        write: vec![job.out.clone()],
+    };
+    seal(&fs).map_err(anyhow::Error::msg)?;
     let reward = match LoadedReward::load(&compiled.library, &job.reward) {
         Ok(r) => r,
         Err(failure) => return finish(TrainResult::Failed { failure }),
     };
-    let mut out = Outputs::open(&job.out)?;
-    deny_exec_and_network().map_err(anyhow::Error::msg)?;
     let setup = TrainSetup {
         spec,
         robot_dir: job.robot.clone(),

@@ -42,6 +42,12 @@ pub enum WorkerCommand {
         #[arg(long)]
         job: PathBuf,
     },
+    /// Seal like a training worker, try what a compromised one would, print one JSON report.
+    Probe {
+        /// The targets (`stride_reward::probe::ProbeTargets` as JSON).
+        #[arg(long)]
+        targets: PathBuf,
+    },
 }
 
 /// `stride worker smoke`
@@ -104,5 +110,15 @@ pub fn worker(cmd: WorkerCommand) -> Result<()> {
             Ok(())
         }
         WorkerCommand::Train { job } => crate::candidate::worker_train(&job),
+        WorkerCommand::Probe { targets } => {
+            let t: stride_reward::probe::ProbeTargets = serde_json::from_slice(
+                &std::fs::read(&targets)
+                    .with_context(|| format!("{}: cannot read", targets.display()))?,
+            )
+            .with_context(|| format!("{}: not probe targets", targets.display()))?;
+            let report = stride_reward::probe::run_probe(&t).map_err(anyhow::Error::msg)?;
+            println!("{}", serde_json::to_string(&report)?);
+            Ok(())
+        }
     }
 }

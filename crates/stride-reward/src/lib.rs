@@ -18,6 +18,7 @@ mod failure;
 pub mod helpers;
 mod loader;
 pub mod prelude;
+pub mod probe;
 mod progress;
 mod reward;
 pub mod sandbox;

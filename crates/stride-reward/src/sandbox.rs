@@ -1,6 +1,8 @@
 //! Process limits for untrusted work: rlimits (CPU time, address space, file size, open files) set
 //! in the child before it runs, its own process group so a wall-clock kill takes every descendant,
-//! and a seccomp filter that the worker installs on itself (no exec, no sockets, no new processes).
+//! an environment without the orchestrator's secrets, and the seal a worker puts on itself before
+//! it loads candidate code: a Landlock fence (files, signals, sockets) and seccomp filters (no exec,
+//! no new processes, sessions or namespaces, no sockets, no `io_uring`).
 
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::process::{Child, Command, ExitStatus};
@@ -24,6 +26,7 @@ pub struct Limits {
 /// Makes `cmd` start in its own process group with `limits` applied (the wall-clock limit is the
 /// caller's: see [`wait_with_deadline`]).
 pub fn apply_limits(cmd: &mut Command, limits: Limits) {
+    clear_env(cmd);
     cmd.process_group(0);
     // SAFETY: the closure runs in the forked child before exec and only calls setrlimit, which is
     // async-signal-safe; it allocates nothing.
@@ -105,10 +108,113 @@ pub fn killed_by_limit(st: &ExitStatus) -> bool {
     )
 }
 
-/// Installs a seccomp filter on the calling thread and every thread it creates afterwards: exec,
-/// new processes and sockets fail with EPERM. Call it after the reward library is loaded.
-pub fn deny_exec_and_network() -> Result<(), String> {
-    use seccompiler::{BpfProgram, SeccompAction, SeccompFilter, TargetArch};
+/// Environment variables a worker keeps; everything else (API keys above all) is removed. The
+/// toolchain variables let a worker that misses the reward cache run `rustc` through rustup.
+pub const WORKER_ENV: &[&str] = &[
+    "PATH",
+    "HOME",
+    "RUSTUP_HOME",
+    "RUSTUP_TOOLCHAIN",
+    "CARGO_HOME",
+    "RUSTC",
+    "STRIDE_CACHE",
+    "XDG_CACHE_HOME",
+    "STRIDE_LOG",
+    "RUST_BACKTRACE",
+];
+
+/// Clears `cmd`'s environment down to [`WORKER_ENV`], so a compromised worker cannot read the
+/// orchestrator's secrets from its own environment.
+pub fn clear_env(cmd: &mut Command) {
+    cmd.env_clear();
+    for k in WORKER_ENV {
+        if let Some(v) = std::env::var_os(k) {
+            cmd.env(k, v);
+        }
+    }
+}
+
+/// What a sealed worker may still reach on the filesystem.
+#[derive(Debug, Clone, Default)]
+pub struct FsPolicy {
+    /// Read (and map) only: the candidate library, the robot folder.
+    pub read: Vec<std::path::PathBuf>,
+    /// Read and write: the job folder.
+    pub write: Vec<std::path::PathBuf>,
+}
+
+/// Which layers [`seal`] put up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sealed {
+    /// Landlock filesystem, signal and abstract-socket fence fully enforced (false: the kernel
+    /// lacks Landlock or some of its rights).
+    pub landlock: bool,
+}
+
+/// System paths every worker reads after sealing: shared libraries for `dlopen` of the
+/// candidate, its own `/proc/self` entries, CPU topology for the thread pools, `/dev/null`.
+const SYSTEM_READ: &[&str] = &[
+    "/usr",
+    "/lib",
+    "/lib64",
+    "/etc/ld.so.cache",
+    "/proc/self",
+    "/proc/thread-self",
+    "/sys/devices/system/cpu",
+    "/sys/fs/cgroup",
+    "/dev/null",
+    "/dev/urandom",
+];
+
+/// Seals the calling process before it loads candidate code: a Landlock ruleset (files: read
+/// only `fs.read` and the system paths, write only `fs.write`; no signals to processes outside
+/// the sandbox, no abstract Unix sockets, no TCP) and the seccomp filter of [`deny_syscalls`].
+/// Both hold for every thread created afterwards.
+pub fn seal(fs: &FsPolicy) -> Result<Sealed, String> {
+    let landlock = landlock_fence(fs)?;
+    deny_syscalls()?;
+    Ok(Sealed { landlock })
+}
+
+fn landlock_fence(fs: &FsPolicy) -> Result<bool, String> {
+    use landlock::{
+        ABI, Access, AccessFs, AccessNet, Ruleset, RulesetAttr, RulesetCreatedAttr, RulesetStatus,
+        Scope, path_beneath_rules,
+    };
+    let abi = ABI::V6;
+    let err = |e: landlock::RulesetError| format!("landlock: {e}");
+    let read = AccessFs::from_read(abi);
+    let status = Ruleset::default()
+        .handle_access(AccessFs::from_all(abi))
+        .map_err(err)?
+        .handle_access(AccessNet::from_all(abi))
+        .map_err(err)?
+        .scope(Scope::from_all(abi))
+        .map_err(err)?
+        .create()
+        .map_err(err)?
+        .add_rules(path_beneath_rules(SYSTEM_READ, read))
+        .map_err(err)?
+        .add_rules(path_beneath_rules(&fs.read, read))
+        .map_err(err)?
+        .add_rules(path_beneath_rules(&fs.write, AccessFs::from_all(abi)))
+        .map_err(err)?
+        .restrict_self()
+        .map_err(err)?;
+    Ok(status.ruleset == RulesetStatus::FullyEnforced)
+}
+
+/// Installs seccomp filters on the calling process (every thread, and every thread created
+/// afterwards). Refused with EPERM: exec, new processes (`fork`, `vfork`, and `clone` without
+/// `CLONE_THREAD`), new sessions and namespaces, mounts, sockets, `ptrace` and cross-process
+/// memory access, `io_uring`, `bpf`, `perf_event_open`, `userfaultfd`, keyrings, signals by
+/// `kill`/`tkill`/`rt_sigqueueinfo`. `clone3` answers ENOSYS, which makes glibc create its
+/// threads with `clone`, where the flags can be checked (`clone3` passes them in memory).
+pub fn deny_syscalls() -> Result<(), String> {
+    use seccompiler::{
+        BpfProgram, SeccompAction, SeccompCmpArgLen, SeccompCmpOp, SeccompCondition, SeccompFilter,
+        SeccompRule, TargetArch,
+    };
     let arch = if cfg!(target_arch = "x86_64") {
         TargetArch::x86_64
     } else if cfg!(target_arch = "aarch64") {
@@ -116,6 +222,7 @@ pub fn deny_exec_and_network() -> Result<(), String> {
     } else {
         return Err("seccomp: unsupported architecture".into());
     };
+    let e = |e: seccompiler::BackendError| format!("seccomp: {e}");
     let mut denied = vec![
         libc::SYS_execve,
         libc::SYS_execveat,
@@ -130,19 +237,58 @@ pub fn deny_exec_and_network() -> Result<(), String> {
         libc::SYS_recvfrom,
         libc::SYS_ptrace,
         libc::SYS_process_vm_writev,
+        libc::SYS_process_vm_readv,
+        libc::SYS_setsid,
+        libc::SYS_setpgid,
+        libc::SYS_unshare,
+        libc::SYS_setns,
+        libc::SYS_mount,
+        libc::SYS_umount2,
+        libc::SYS_pivot_root,
+        libc::SYS_chroot,
+        libc::SYS_io_uring_setup,
+        libc::SYS_io_uring_enter,
+        libc::SYS_io_uring_register,
+        libc::SYS_bpf,
+        libc::SYS_perf_event_open,
+        libc::SYS_userfaultfd,
+        libc::SYS_keyctl,
+        libc::SYS_add_key,
+        libc::SYS_request_key,
+        libc::SYS_kill,
+        libc::SYS_tkill,
+        libc::SYS_rt_sigqueueinfo,
+        libc::SYS_rt_tgsigqueueinfo,
     ];
     #[cfg(target_arch = "x86_64")]
     denied.extend([libc::SYS_fork, libc::SYS_vfork]);
-    let rules = denied.into_iter().map(|s| (s, vec![])).collect();
-    let filter = SeccompFilter::new(
-        rules,
-        SeccompAction::Allow,
-        SeccompAction::Errno(libc::EPERM as u32),
-        arch,
+    let mut rules: std::collections::BTreeMap<i64, Vec<SeccompRule>> =
+        denied.into_iter().map(|s| (s, vec![])).collect();
+    // clone(flags, …) without CLONE_THREAD makes a process.
+    let no_thread = SeccompCondition::new(
+        0,
+        SeccompCmpArgLen::Qword,
+        SeccompCmpOp::MaskedEq(libc::CLONE_THREAD as u64),
+        0,
     )
-    .map_err(|e| format!("seccomp: {e}"))?;
-    let prog: BpfProgram = filter
-        .try_into()
-        .map_err(|e: seccompiler::BackendError| format!("seccomp: {e}"))?;
-    seccompiler::apply_filter_all_threads(&prog).map_err(|e| format!("seccomp: {e}"))
+    .map_err(e)?;
+    rules.insert(
+        libc::SYS_clone,
+        vec![SeccompRule::new(vec![no_thread]).map_err(e)?],
+    );
+    let compile = |rules, action| -> Result<BpfProgram, String> {
+        let filter = SeccompFilter::new(rules, SeccompAction::Allow, action, arch).map_err(e)?;
+        filter
+            .try_into()
+            .map_err(|e: seccompiler::BackendError| format!("seccomp: {e}"))
+    };
+    let deny = compile(rules, SeccompAction::Errno(libc::EPERM as u32))?;
+    let clone3 = compile(
+        [(libc::SYS_clone3, vec![])].into_iter().collect(),
+        SeccompAction::Errno(libc::ENOSYS as u32),
+    )?;
+    for prog in [&clone3, &deny] {
+        seccompiler::apply_filter_all_threads(prog).map_err(|e| format!("seccomp: {e}"))?;
+    }
+    Ok(())
 }

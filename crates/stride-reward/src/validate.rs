@@ -758,6 +758,36 @@ impl<'ast> Visit<'ast> for Validator {
         );
     }
 
+    // The known soundness holes of safe Rust (rust-lang/rust#25860 and kin) are built from
+    // named lifetime parameters and higher-ranked `for<'a>` types, which no reward needs;
+    // `&'static str` and elided lifetimes stay fine.
+    fn visit_generic_param(&mut self, p: &'ast syn::GenericParam) {
+        if let syn::GenericParam::Lifetime(l) = p {
+            self.deny(
+                l.span(),
+                "lifetime parameters are not allowed: use plain references (`&f64`, `&'static str`) and let Rust infer lifetimes".into(),
+            );
+        }
+        visit::visit_generic_param(self, p);
+    }
+
+    fn visit_bound_lifetimes(&mut self, b: &'ast syn::BoundLifetimes) {
+        self.deny(
+            b.span(),
+            "higher-ranked `for<'a>` types are not allowed: write a plain `fn` type or a closure"
+                .into(),
+        );
+        visit::visit_bound_lifetimes(self, b);
+    }
+
+    fn visit_expr_raw_addr(&mut self, e: &'ast syn::ExprRawAddr) {
+        self.deny(
+            e.span(),
+            "`&raw` borrows are not allowed: use references".into(),
+        );
+        visit::visit_expr_raw_addr(self, e);
+    }
+
     fn visit_type_bare_fn(&mut self, t: &'ast syn::TypeBareFn) {
         if t.abi.is_some() || t.unsafety.is_some() {
             self.deny(

@@ -1,5 +1,6 @@
-//! The worker side of the sandbox: `stride worker smoke` limits itself, loads the library, installs
-//! the seccomp filter, and runs the smoke test. Everything here runs in the child process only.
+//! The worker side of the sandbox: `stride worker smoke` builds its test states, seals itself
+//! (Landlock and seccomp), loads the library and runs the smoke test. Everything here runs in the
+//! child process only.
 
 use std::path::Path;
 
@@ -8,7 +9,7 @@ use stride_robot::RobotSpec;
 use crate::check::WorkerAnswer;
 use crate::failure::{Failure, FailureClass};
 use crate::loader::LoadedReward;
-use crate::sandbox::deny_exec_and_network;
+use crate::sandbox::{FsPolicy, seal};
 use crate::smoke::{smoke_states, smoke_test};
 
 /// Runs the smoke test of `library` and returns the answer to print.
@@ -20,13 +21,18 @@ pub fn run_smoke(library: &Path, spec: &RobotSpec) -> WorkerAnswer {
         Ok(s) => s,
         Err(e) => return internal(format!("internal: cannot simulate the robot: {e}")),
     };
+    // Sealed before the candidate's library is loaded: its code never runs unfenced.
+    let fs = FsPolicy {
+        read: vec![library.to_path_buf()],
+        write: Vec::new(),
+    };
+    if let Err(e) = seal(&fs) {
+        return internal(format!("internal: {e}"));
+    }
     let reward = match LoadedReward::load(library, "candidate") {
         Ok(r) => r,
         Err(f) => return WorkerAnswer::Failure(f),
     };
-    if let Err(e) = deny_exec_and_network() {
-        return internal(format!("internal: {e}"));
-    }
     match smoke_test(|s, p, t| reward.call(s, p, t), &states) {
         Ok(report) => WorkerAnswer::Ok(report),
         Err(f) => WorkerAnswer::Failure(f),

@@ -4,7 +4,7 @@
 use std::net::TcpListener;
 use std::process::Command;
 
-use stride_reward::sandbox::deny_exec_and_network;
+use stride_reward::sandbox::deny_syscalls;
 
 #[test]
 fn after_the_filter_exec_and_sockets_fail_but_files_work() {
@@ -12,7 +12,7 @@ fn after_the_filter_exec_and_sockets_fail_but_files_work() {
         Command::new("true").status().is_ok(),
         "exec works before the filter"
     );
-    deny_exec_and_network().expect("install the filter");
+    deny_syscalls().expect("install the filter");
     let e = Command::new("true").status().expect_err("exec must fail");
     assert_eq!(e.kind(), std::io::ErrorKind::PermissionDenied, "{e}");
     let e = TcpListener::bind("127.0.0.1:0").expect_err("sockets must fail");

@@ -39,6 +39,9 @@ pub struct Checkpoint {
     pub reward: String,
 }
 
+/// Largest policy file [`Checkpoint::load`] reads (the default networks take about 1 MB).
+pub const MAX_CHECKPOINT_BYTES: u64 = 256 << 20;
+
 impl Checkpoint {
     /// Writes the checkpoint as JSON (atomically: temp file, then rename).
     pub fn save(&self, path: &Path) -> Result<(), RlError> {
@@ -66,6 +69,15 @@ impl Checkpoint {
             path: file.clone(),
             reason: e,
         };
+        // A policy is written by a worker that ran candidate code: read it as bounded data.
+        let size = std::fs::metadata(&file)
+            .map_err(|e| err(format!("cannot read: {e}")))?
+            .len();
+        if size > MAX_CHECKPOINT_BYTES {
+            return Err(err(format!(
+                "{size} bytes, more than the {MAX_CHECKPOINT_BYTES} a policy may have"
+            )));
+        }
         let text = std::fs::read(&file).map_err(|e| err(format!("cannot read: {e}")))?;
         let c: Checkpoint =
             serde_json::from_slice(&text).map_err(|e| err(format!("not a stride policy: {e}")))?;
@@ -75,6 +87,15 @@ impl Checkpoint {
                 c.params.len(),
                 c.shape.num_params()
             )));
+        }
+        if c.params.iter().any(|p| !p.is_finite())
+            || c.normalizer
+                .mean
+                .iter()
+                .chain(&c.normalizer.var)
+                .any(|v| !v.is_finite())
+        {
+            return Err(err("non-finite weights or normaliser statistics".into()));
         }
         if c.normalizer.mean.len() != c.shape.num_obs()
             || c.normalizer.var.len() != c.shape.num_obs()

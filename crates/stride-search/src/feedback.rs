@@ -10,6 +10,9 @@ use serde::Deserialize;
 
 use crate::error::{SearchError, io};
 
+/// Largest `metrics.jsonl` the orchestrator reads (a 4 M-step training writes about 2 MB).
+pub const MAX_METRICS_BYTES: u64 = 256 << 20;
+
 /// One line of metrics.jsonl, the fields the reflection uses.
 #[derive(Debug, Deserialize)]
 struct Line {
@@ -57,6 +60,16 @@ pub struct TrainingStats {
 impl TrainingStats {
     /// Reads a training's metrics.jsonl.
     pub fn load(path: &Path) -> Result<TrainingStats, SearchError> {
+        // Written by a worker that ran candidate code: bounded before it is read.
+        let size = std::fs::metadata(path).map_err(io(path))?.len();
+        if size > MAX_METRICS_BYTES {
+            return Err(SearchError::Io {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "{size} bytes, more than the {MAX_METRICS_BYTES} a training log may have"
+                ),
+            });
+        }
         let text = std::fs::read_to_string(path).map_err(io(path))?;
         let mut s = TrainingStats::default();
         for (n, line) in text.lines().enumerate() {

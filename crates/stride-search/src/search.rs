@@ -822,12 +822,29 @@ impl<'a> Runner<'a> {
                     state: "evaluating",
                     detail: String::new(),
                 });
-                let stats = TrainingStats::load(&out.join("metrics.jsonl"))?;
                 let round = final_seed.unwrap_or(0);
-                let last = self.evaluate(&trained.policy, terrain, round)?;
+                // The policy is read from where this orchestrator told the worker to write it,
+                // never from a path the worker reports; statistics and weights that cannot be
+                // read as bounded, valid data fail the candidate, not the run.
+                let policy_file = out.join(stride_rl::POLICY_FILE);
+                let checked = TrainingStats::load(&out.join("metrics.jsonl")).and_then(|s| {
+                    let e = self.evaluate(&policy_file, terrain, round)?;
+                    Ok((s, e))
+                });
+                let (stats, last) = match checked {
+                    Ok(v) => v,
+                    Err(e) => {
+                        rec.status = Status::Failed;
+                        rec.failure_class =
+                            Some(stride_reward::FailureClass::TrainCrashed.name().into());
+                        rec.message = format!("the training worker's output is unusable: {e}");
+                        self.store.put_candidate(rec)?;
+                        return self.finished(rec);
+                    }
+                };
                 let mut report = serde_json::json!({
                     "terrain": rec.terrain,
-                    "policy": trained.policy,
+                    "policy": policy_file,
                     "last_policy": eval_json(&last),
                 });
                 let mut e = last;
@@ -837,9 +854,9 @@ impl<'a> Runner<'a> {
                     // fastest, as people pick checkpoints from their logs, and score it on the
                     // same held episodes.
                     let mut cps = checkpoints(&out.join("checkpoints"))?;
-                    cps.push((stats.iterations.len() as u64, trained.policy.clone()));
+                    cps.push((stats.iterations.len() as u64, policy_file.clone()));
                     if let Some((n, path)) = stats.best_checkpoint(&cps, 100)
-                        && path != &trained.policy
+                        && path != &policy_file
                     {
                         e = self.evaluate(path, terrain, round)?;
                         report["policy"] = serde_json::json!(path);
@@ -852,7 +869,7 @@ impl<'a> Runner<'a> {
                     let policy = report["policy"]
                         .as_str()
                         .map(PathBuf::from)
-                        .unwrap_or(trained.policy.clone());
+                        .unwrap_or(policy_file.clone());
                     let mut across = serde_json::Map::new();
                     for name in &self.task.terrains {
                         let kind: TerrainKind = name

@@ -95,6 +95,44 @@ pub fn train_limits(job: &WorkerJob) -> Limits {
     }
 }
 
+/// Longest progress line the orchestrator keeps \[bytes\]; a real one is about 2 KiB.
+pub const MAX_LINE_BYTES: u64 = 64 * 1024;
+
+/// The next line of a worker's output, cut at [`MAX_LINE_BYTES`] (the rest of an overlong line is
+/// read and dropped), so a worker flooding its stdout cannot make the orchestrator hold more than
+/// one bounded line; `None` at the end.
+pub fn bounded_line(r: &mut impl BufRead) -> Option<String> {
+    let mut buf = Vec::new();
+    let n = r
+        .by_ref()
+        .take(MAX_LINE_BYTES)
+        .read_until(b'\n', &mut buf)
+        .ok()?;
+    if n == 0 {
+        return None;
+    }
+    if !buf.ends_with(b"\n") && n as u64 == MAX_LINE_BYTES {
+        // Skip the rest of the overlong line, a chunk at a time.
+        loop {
+            let chunk = r.fill_buf().ok()?;
+            if chunk.is_empty() {
+                break;
+            }
+            match chunk.iter().position(|&b| b == b'\n') {
+                Some(i) => {
+                    r.consume(i + 1);
+                    break;
+                }
+                None => {
+                    let len = chunk.len();
+                    r.consume(len);
+                }
+            }
+        }
+    }
+    Some(String::from_utf8_lossy(&buf).trim_end().to_string())
+}
+
 /// Runs `job` in a worker (`worker_exe worker train --job out/job.json`), calling `on_line` with
 /// each progress line (one JSON object per training iteration). Returns how training ended; the
 /// outer error is an I/O failure of the orchestrator itself. `result.json` always exists after.
@@ -128,7 +166,8 @@ pub fn run_training(
     // the thread that started it (PR_SET_PDEATHSIG), so that thread must outlive it.
     let (tx, rx) = std::sync::mpsc::channel::<String>();
     let reader = std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+        let mut r = BufReader::new(stdout);
+        while let Some(line) = bounded_line(&mut r) {
             if tx.send(line).is_err() {
                 break;
             }
@@ -189,4 +228,19 @@ pub fn run_training(
     };
     std::fs::write(&result_path, serde_json::to_vec_pretty(&failed)?)?;
     Ok(Err(failure))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_overlong_line_is_cut_and_the_next_line_survives() {
+        let mut text = vec![b'x'; 10 * MAX_LINE_BYTES as usize];
+        text.extend_from_slice(b"\n{\"progress\":0.5}\n");
+        let mut r = std::io::BufReader::new(&text[..]);
+        assert_eq!(bounded_line(&mut r).unwrap().len(), MAX_LINE_BYTES as usize);
+        assert_eq!(bounded_line(&mut r).unwrap(), "{\"progress\":0.5}");
+        assert!(bounded_line(&mut r).is_none());
+    }
 }
