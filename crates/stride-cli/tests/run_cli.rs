@@ -206,6 +206,28 @@ fn last_message(run: &Path, id: &str) -> String {
         .to_string()
 }
 
+/// `tiny` settings for one iteration of one sample, no baselines or final stage, plus `extra`.
+fn one_candidate(dir: &Path, out: &Path, steps: u64, extra: &[&str]) -> Vec<String> {
+    let mut args = tiny(dir, steps);
+    args.extend(
+        [
+            "--iterations",
+            "1",
+            "--samples",
+            "1",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .iter()
+        .chain(extra)
+        .map(|s| s.to_string()),
+    );
+    args
+}
+
 /// `tiny` settings plus `extra`, for a run into `out` with the offline proposer.
 fn offline(dir: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
     let mut args = tiny(dir, 512);
@@ -804,22 +826,11 @@ fn manual_backend_makes_its_folder_and_asks_each_sample_in_its_own_file() {
 fn the_time_guard_says_when_it_cut_a_training_short() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    let mut args = tiny(dir.path(), 10_000_000);
-    args.extend(
-        [
-            "--iterations",
-            "1",
-            "--samples",
-            "1",
-            "--runs",
-            "0",
-            "--no-baselines",
-            "--candidate-minutes",
-            "0.002",
-            "--out",
-            run.to_str().unwrap(),
-        ]
-        .map(String::from),
+    let args = one_candidate(
+        dir.path(),
+        &run,
+        10_000_000,
+        &["--candidate-minutes", "0.002"],
     );
     ok(&stride(&args));
     let s = summary(&run);
@@ -855,22 +866,8 @@ fn a_reply_cut_off_at_the_token_limit_is_repaired_not_replaced_by_the_block_it_q
         fenced(GOOD)
     );
     let (base, log) = server(vec![cut]);
-    let mut args = tiny(dir.path(), 512);
+    let mut args = one_candidate(dir.path(), &run, 512, &[]);
     args.extend(http_args(&base));
-    args.extend(
-        [
-            "--iterations",
-            "1",
-            "--samples",
-            "1",
-            "--runs",
-            "0",
-            "--no-baselines",
-            "--out",
-            run.to_str().unwrap(),
-        ]
-        .map(String::from),
-    );
     ok(&stride(&args));
     let s = summary(&run);
     let it0 = candidates(&s, 0);
