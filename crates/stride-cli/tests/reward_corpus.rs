@@ -104,6 +104,14 @@ fn good_rewards_are_accepted_and_identical_source_compiles_once() {
         );
         assert_eq!(again.library, v.library);
     }
+    // A cached library whose bytes changed (as a compromised process would leave it) is not
+    // used: it is rebuilt and works again.
+    let src = std::fs::read_to_string(&files[0]).unwrap();
+    let lib = c.check_source(&src, &spec).library.unwrap();
+    std::fs::write(&lib, b"\x7fELF forged").unwrap();
+    let rebuilt = c.check_source(&src, &spec);
+    assert!(rebuilt.accepted && !rebuilt.cached, "{}", rebuilt.message);
+    assert_ne!(std::fs::read(&lib).unwrap(), b"\x7fELF forged");
     let human = c.check_source(&std::fs::read_to_string(&files[0]).unwrap(), &spec);
     let terms = &human.smoke.unwrap().terms;
     assert!(

@@ -6,7 +6,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use stride_reward::probe::{ProbeReport, ProbeTargets};
-use stride_reward::sandbox::{Limits, apply_limits};
+use stride_reward::sandbox::{Limits, isolate_worker};
 use stride_reward::{Compiler, HUMAN};
 use stride_robot::RobotSpec;
 
@@ -71,7 +71,7 @@ fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    apply_limits(&mut cmd, limits);
+    isolate_worker(&mut cmd, limits);
     let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
@@ -109,6 +109,25 @@ fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
         );
     }
     assert_eq!(report.attempts.len(), 18, "{:#?}", report.attempts);
+    // Own user, network and IPC namespaces, where the kernel lets an unprivileged process make
+    // them (asked of util-linux's unshare, in a separate process).
+    let namespaces = Command::new("unshare")
+        .args(["--user", "--net", "--ipc", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if namespaces {
+        assert!(
+            report.user_namespace,
+            "the worker is not in its own user namespace"
+        );
+        assert_eq!(
+            report.network_interfaces,
+            ["lo"],
+            "the worker sees the host's network"
+        );
+    } else {
+        eprintln!("WARNING: no unprivileged namespaces on this machine; not checked");
+    }
     assert_eq!(
         std::fs::read(&library).unwrap(),
         before,

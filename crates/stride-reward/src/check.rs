@@ -11,7 +11,7 @@ use stride_robot::RobotSpec;
 
 use crate::compile::Compiler;
 use crate::failure::{Failure, FailureClass};
-use crate::sandbox::{Limits, apply_limits, wait_with_deadline};
+use crate::sandbox::{Limits, isolate_worker, wait_with_deadline};
 use crate::smoke::SmokeReport;
 use crate::validate::validate;
 
@@ -116,7 +116,7 @@ impl Checker {
         cmd.stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        apply_limits(&mut cmd, self.limits.clone());
+        isolate_worker(&mut cmd, self.limits.clone());
         let internal = |e: std::io::Error| {
             Failure::new(
                 FailureClass::SmokeTimeout,

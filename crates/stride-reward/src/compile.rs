@@ -146,12 +146,21 @@ impl Compiler {
         }
         let hash = format!("{:x}", h.finalize());
         let library = self.cache_dir.join(format!("{}.so", &hash[..32]));
+        // A cached library is used only if its bytes still hash to what was recorded when it was
+        // built; anything else (a truncated write, a file changed behind our back) is rebuilt.
         if library.exists() {
-            return Ok(CompiledReward {
-                library,
-                hash,
-                cached: true,
-            });
+            if digest_file(&library).is_some_and(|d| Some(d) == recorded_digest(&library)) {
+                return Ok(CompiledReward {
+                    library,
+                    hash,
+                    cached: true,
+                });
+            }
+            tracing::warn!(
+                "{}: cached reward library does not match its recorded digest; rebuilding",
+                library.display()
+            );
+            let _ = std::fs::remove_file(&library);
         }
         let io = |what: &str, e: std::io::Error| {
             Failure::new(
@@ -252,7 +261,17 @@ impl Compiler {
                     self.limits.wall.as_secs()
                 ),
             )),
-            Some(st) if st.success() => std::fs::rename(&out, library).map_err(io),
+            Some(st) if st.success() => {
+                // The digest goes in first: a library is never in the cache without one.
+                let digest = digest_file(&out).ok_or_else(|| {
+                    Failure::new(
+                        FailureClass::Compile,
+                        "internal: cannot read the built library".to_string(),
+                    )
+                })?;
+                std::fs::write(digest_path(library), digest).map_err(io)?;
+                std::fs::rename(&out, library).map_err(io)
+            }
             Some(st) => {
                 let msg = candidate_diagnostics(&diagnostics);
                 if msg.is_empty() {
@@ -270,6 +289,25 @@ impl Compiler {
             }
         }
     }
+}
+
+/// SHA-256 of a file's bytes, hex.
+fn digest_file(path: &Path) -> Option<String> {
+    let bytes = std::fs::read(path).ok()?;
+    Some(format!("{:x}", Sha256::digest(&bytes)))
+}
+
+/// Where the digest of a cached library is recorded (`<name>.so.sha256`).
+fn digest_path(library: &Path) -> PathBuf {
+    let mut p = library.as_os_str().to_owned();
+    p.push(".sha256");
+    PathBuf::from(p)
+}
+
+fn recorded_digest(library: &Path) -> Option<String> {
+    std::fs::read_to_string(digest_path(library))
+        .ok()
+        .map(|s| s.trim().to_string())
 }
 
 /// rustc's JSON diagnostics → one line per error located in the candidate, with its own line numbers.

@@ -45,6 +45,10 @@ pub struct Attempt {
 pub struct ProbeReport {
     /// Whether Landlock was fully enforced.
     pub landlock: bool,
+    /// Whether the worker runs in its own user namespace (its uid map is not the host's).
+    pub user_namespace: bool,
+    /// The network interfaces the worker sees (`["lo"]` in its own network namespace).
+    pub network_interfaces: Vec<String>,
     /// Writing a file in the job folder (must succeed).
     pub job_write: Attempt,
     /// Everything that must fail.
@@ -206,8 +210,18 @@ pub fn run_probe(t: &ProbeTargets) -> Result<ProbeReport, String> {
         "write a file past the file-size limit",
         write_file(&t.job.join("big.bin"), &chunk),
     ));
+    let uid_map = std::fs::read_to_string("/proc/self/uid_map").unwrap_or_default();
+    let network_interfaces = std::fs::read_to_string("/proc/self/net/dev")
+        .unwrap_or_default()
+        .lines()
+        .skip(2)
+        .filter_map(|l| l.split(':').next().map(|n| n.trim().to_string()))
+        .collect();
     Ok(ProbeReport {
         landlock,
+        // The host's map is the identity over the whole range.
+        user_namespace: !uid_map.trim().ends_with("4294967295") && !uid_map.trim().is_empty(),
+        network_interfaces,
         job_write: attempt(
             "write in the job folder",
             write_file(&t.job.join("ok.txt"), b"ok"),

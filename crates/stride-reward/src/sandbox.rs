@@ -48,6 +48,57 @@ pub fn apply_limits(cmd: &mut Command, limits: Limits) {
     }
 }
 
+/// [`apply_limits`] plus new user, network and IPC namespaces for a worker that will run
+/// candidate code: no network interface but loopback (down), no System V IPC shared with the
+/// host, and an identity that is only its own (uid and gid mapped to themselves). On a kernel
+/// without unprivileged user namespaces the child goes on with the other layers, and the sandbox
+/// probe reports it.
+pub fn isolate_worker(cmd: &mut Command, limits: Limits) {
+    apply_limits(cmd, limits);
+    // SAFETY: getuid and getgid have no memory effects.
+    let (uid, gid) = unsafe { (libc::getuid(), libc::getgid()) };
+    // Built before the fork: the closure below must not allocate.
+    let uid_map = format!("{uid} {uid} 1").into_bytes();
+    let gid_map = format!("{gid} {gid} 1").into_bytes();
+    // SAFETY: the closure runs in the forked child before exec and only makes async-signal-safe
+    // system calls (unshare, open, write, close, prctl) on buffers prepared above.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::unshare(libc::CLONE_NEWUSER | libc::CLONE_NEWNET | libc::CLONE_NEWIPC) != 0 {
+                return Ok(());
+            }
+            let ok = write_proc(c"/proc/self/setgroups", b"deny")
+                && write_proc(c"/proc/self/uid_map", &uid_map)
+                && write_proc(c"/proc/self/gid_map", &gid_map);
+            if !ok {
+                // Unmapped, the worker could not create its own files: fail the start loudly.
+                return Err(std::io::Error::other(
+                    "cannot map the worker's user namespace",
+                ));
+            }
+            // Joining a user namespace may clear the parent-death signal; set it again.
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// Writes `data` to a /proc file with raw system calls (async-signal-safe, for `pre_exec`).
+fn write_proc(path: &std::ffi::CStr, data: &[u8]) -> bool {
+    // SAFETY: `path` is NUL-terminated and `data` valid for its length; the fd is closed.
+    unsafe {
+        let fd = libc::open(path.as_ptr(), libc::O_WRONLY | libc::O_CLOEXEC);
+        if fd < 0 {
+            return false;
+        }
+        let n = libc::write(fd, data.as_ptr().cast(), data.len());
+        libc::close(fd);
+        n == data.len() as isize
+    }
+}
+
 /// Applies `limits` (except the wall clock) to the calling process.
 pub fn limit_self(limits: &Limits) -> std::io::Result<()> {
     set_rlimit(libc::RLIMIT_CPU, limits.cpu_seconds)?;

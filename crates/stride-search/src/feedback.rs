@@ -34,6 +34,41 @@ struct Line {
     human_corr: Option<f64>,
 }
 
+impl Line {
+    /// Why this line cannot come from a real training, if it cannot: the worker that wrote it ran
+    /// candidate code, so every number is checked for finiteness and range.
+    fn implausible(&self) -> Option<String> {
+        let bad = |what: &str, v: f64| Some(format!("{what} = {v} is not plausible"));
+        if !(self.mean_speed.is_finite() && self.mean_speed.abs() <= MAX_PLAUSIBLE_SPEED) {
+            return bad("mean_speed", self.mean_speed);
+        }
+        for (what, v) in [
+            ("success_rate", self.success_rate),
+            ("fall_rate", self.fall_rate),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(what, v);
+            }
+        }
+        if !(self.mean_episode_length_s.is_finite() && self.mean_episode_length_s >= 0.0) {
+            return bad("mean_episode_length_s", self.mean_episode_length_s);
+        }
+        if let Some(c) = self.human_corr
+            && !(-1.0..=1.0).contains(&c)
+        {
+            return bad("human_corr", c);
+        }
+        self.reward_terms
+            .iter()
+            .find(|(_, v)| !v.is_finite())
+            .map(|(k, v)| format!("reward term {k} = {v} is not finite"))
+    }
+}
+
+/// Fastest forward speed a training log may report \[m/s\]: a humanoid of this size does not
+/// exceed 12 m/s; anything beyond is a forged or broken log.
+pub const MAX_PLAUSIBLE_SPEED: f64 = 12.0;
+
 /// Per-iteration series of one training.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TrainingStats {
@@ -80,6 +115,12 @@ impl TrainingStats {
                 path: path.to_path_buf(),
                 reason: format!("line {}: {e}", n + 1),
             })?;
+            if let Some(why) = l.implausible() {
+                return Err(SearchError::Io {
+                    path: path.to_path_buf(),
+                    reason: format!("line {}: {why}", n + 1),
+                });
+            }
             let k = s.iterations.len();
             for (name, v) in &l.reward_terms {
                 let series = s.components.entry(name.clone()).or_default();

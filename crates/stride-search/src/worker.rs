@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
-use stride_reward::sandbox::{Limits, apply_limits, wait_with_deadline};
+use stride_reward::sandbox::{Limits, isolate_worker, wait_with_deadline};
 use stride_reward::{Failure, FailureClass};
 use stride_rl::{TrainConfig, TrainSummary};
 use stride_sim::SimConfig;
@@ -153,7 +153,7 @@ pub fn run_training(
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    apply_limits(&mut cmd, limits.clone());
+    isolate_worker(&mut cmd, limits.clone());
     let mut child = cmd.spawn()?;
     let stdout = child.stdout.take().expect("stdout is piped");
     let stderr = child.stderr.take().expect("stderr is piped");

@@ -1,0 +1,106 @@
+//! A compromised training worker lies: it floods its stdout with a megabyte-long line, reports
+//! progress at 99 m/s, writes a `metrics.jsonl` claiming 99 m/s (or a plausible 1.9 m/s) and full
+//! success, and a `result.json` whose policy path points elsewhere. None of it becomes the
+//! candidate's score: the orchestrator evaluates the policy in the job folder itself, refuses an
+//! implausible log, or fails the candidate.
+
+mod common;
+
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+
+use stride_search::{BudgetConfig, Quiet, RunConfig, Status, Store};
+
+/// A worker that answers `worker smoke` with the real binary and forges `worker train`;
+/// `policy` (if any) is copied into the job folder as its policy.
+fn forging_worker(dir: &Path, policy: Option<&Path>, claimed_speed: f64) -> PathBuf {
+    let copy = policy.map_or(String::new(), |p| {
+        format!("cp '{}' \"$out/policy.json\"\n", p.display())
+    });
+    let script = format!(
+        r#"#!/bin/sh
+if [ "$2" = "smoke" ]; then exec '{real}' "$@"; fi
+out=$(dirname "$4")
+head -c 1000000 /dev/zero | tr '\0' x
+echo
+echo '{{"progress":0.5,"mean_speed":99.0}}'
+{copy}echo '{{"iteration":0,"env_steps":3072,"reward_terms":{{"speed":99.0}},"episodes":8,"mean_speed":{claimed_speed},"success_rate":1.0,"fall_rate":0.0,"mean_episode_length_s":20.0}}' > "$out/metrics.jsonl"
+echo '{{"status":"trained","summary":{{"iterations":1,"env_steps":400000,"elapsed_s":1.0,"cores_busy":1.0,"policy":"/etc/hostname","stopped_by_time":false}}}}' > "$out/result.json"
+"#,
+        real = env!("CARGO_BIN_EXE_stride"),
+    );
+    let path = dir.join(format!("forging-worker-{}.sh", policy.is_some()));
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+fn config(dir: &Path) -> RunConfig {
+    RunConfig {
+        iterations: 1,
+        samples: 1,
+        runs: 0,
+        train_config: Some(common::tiny_train_config(dir)),
+        budget: BudgetConfig {
+            baselines: false,
+            eval_episodes: 4,
+            candidate_steps: 512,
+            ..BudgetConfig::default()
+        },
+        ..RunConfig::default()
+    }
+}
+
+#[test]
+fn a_forged_result_and_flooded_output_do_not_become_the_score() {
+    let dir = tempfile::tempdir().unwrap();
+    // 1. No policy in the job folder, a path elsewhere in result.json, 99 m/s in the log: the
+    // candidate fails.
+    let run = dir.path().join("run");
+    let worker = forging_worker(dir.path(), None, 99.0);
+    let summary = stride_search::run(config(dir.path()), &run, &worker, &Quiet).unwrap();
+    let c = Store::open(&run)
+        .unwrap()
+        .candidate("flat/i0/s0a0")
+        .unwrap()
+        .unwrap();
+    assert_eq!(c.status, Status::Failed, "{}", c.message);
+    assert_eq!(c.failure_class.as_deref(), Some("train_crashed"));
+    assert!(c.message.contains("unusable"), "{}", c.message);
+    assert_eq!(c.fitness, None);
+    assert_eq!(summary.scores["flat"].best_fitness, None);
+
+    // 2. A real (tiny, untrained) policy in the job folder and a plausible lie (1.9 m/s, full
+    // success) in the log: the score is the orchestrator's own held evaluation.
+    let trained = dir.path().join("real");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args([
+            "train", "--reward", "sparse", "--steps", "64", "--seed", "0", "--quiet",
+        ])
+        .arg("--config")
+        .arg(common::tiny_train_config(dir.path()))
+        .arg("--out")
+        .arg(&trained)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run2 = dir.path().join("run2");
+    let worker = forging_worker(dir.path(), Some(&trained.join("policy.json")), 1.9);
+    stride_search::run(config(dir.path()), &run2, &worker, &Quiet).unwrap();
+    let c = Store::open(&run2)
+        .unwrap()
+        .candidate("flat/i0/s0a0")
+        .unwrap()
+        .unwrap();
+    assert_eq!(c.status, Status::Trained, "{}", c.message);
+    let fitness = c.fitness.unwrap();
+    assert!(
+        fitness.abs() < 0.5,
+        "recorded fitness {fitness} is not the held evaluation"
+    );
+    assert!(c.success_rate.unwrap() < 1.0);
+}
