@@ -83,11 +83,7 @@ fn a_forged_result_and_flooded_output_do_not_become_the_score() {
         .arg(&trained)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let run2 = dir.path().join("run2");
     let worker = forging_worker(dir.path(), Some(&trained.join("policy.json")), 1.9);
     stride_search::run(config(dir.path()), &run2, &worker, &Quiet).unwrap();

@@ -285,11 +285,7 @@ fn code_success_benchmark_accepts_every_harmless_reply_and_refuses_the_hostile_o
         ])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_success(&out);
     let folders: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let mut files = 0;
     for f in folders.as_array().unwrap() {

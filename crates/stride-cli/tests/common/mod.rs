@@ -12,6 +12,15 @@ pub fn stride(args: &[&str]) -> Output {
         .expect("run stride")
 }
 
+/// Asserts that a command succeeded, showing its stderr if not.
+pub fn assert_success(out: &Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// Asserts that `stride ARGS` fails with exit code 2, mentions `needle`, and does not panic.
 pub fn fails_with(args: &[&str], needle: &str) {
     let out = stride(args);
