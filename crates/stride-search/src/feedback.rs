@@ -53,8 +53,10 @@ impl Line {
         if !(self.mean_episode_length_s.is_finite() && self.mean_episode_length_s >= 0.0) {
             return bad("mean_episode_length_s", self.mean_episode_length_s);
         }
+        // A correlation is within [-1, 1] up to rounding (the human reward against itself gives
+        // 1.0000000000000004).
         if let Some(c) = self.human_corr
-            && !(-1.0..=1.0).contains(&c)
+            && !(c.is_finite() && c.abs() <= 1.0 + 1e-9)
         {
             return bad("human_corr", c);
         }
@@ -401,7 +403,9 @@ mod tests {
                     "iteration": i, "env_steps": 100 * (i + 1), "episodes": 4,
                     "reward_terms": {"speed": speed * 2.0, "alive": 1.0, "noise": noise},
                     "mean_speed": speed, "success_rate": 0.0, "fall_rate": 0.5,
-                    "mean_episode_length_s": 2.0 + i as f64, "human_corr": 0.5
+                    "mean_episode_length_s": 2.0 + i as f64,
+                    // The last one as the human reward correlates with itself, rounding included.
+                    "human_corr": if i == 4 { 1.0000000000000004 } else { 0.5 }
                 })
                 .to_string(),
             );
@@ -416,7 +420,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let s = TrainingStats::load(&metrics(dir.path())).unwrap();
         assert_eq!(s.iterations.len(), 5);
-        assert_eq!(s.mean_human_corr(), Some(0.5));
+        assert!((s.mean_human_corr().unwrap() - 0.6).abs() < 1e-9);
         // Task score 0, 0.1, …, 0.4 over five equal iterations: mean 0.2.
         assert!((s.learning_auc().unwrap() - 0.2).abs() < 1e-12);
         // Success is constant, so the correlation falls back to the task score.
@@ -469,6 +473,27 @@ mod tests {
             e.contains("task_score of the trained policy: 0.4000"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn implausible_training_logs_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("metrics.jsonl");
+        for (field, value) in [
+            ("mean_speed", 99.0),
+            ("success_rate", 1.5),
+            ("human_corr", 1.01),
+        ] {
+            let mut line = serde_json::json!({
+                "iteration": 0, "env_steps": 3072, "episodes": 4, "reward_terms": {"a": 1.0},
+                "mean_speed": 0.5, "success_rate": 0.0, "fall_rate": 0.0,
+                "mean_episode_length_s": 2.0,
+            });
+            line[field] = serde_json::json!(value);
+            std::fs::write(&p, format!("{line}\n")).unwrap();
+            let e = TrainingStats::load(&p).unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains("not plausible"), "{e}");
+        }
     }
 
     #[test]
