@@ -157,7 +157,7 @@ impl Compiler {
                 });
             }
             tracing::warn!(
-                "{}: cached reward library does not match its recorded digest; rebuilding",
+                "{}: cached reward library has no recorded digest (built by an older stride) or does not match it; rebuilding",
                 library.display()
             );
             let _ = std::fs::remove_file(&library);
