@@ -6,10 +6,12 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use stride_reward::sandbox::{FsPolicy, seal};
-use stride_reward::{Checker, Compiler, Failure, FailureClass, LoadedReward, smoke_limits};
+use stride_reward::{
+    Checker, Compiler, Failure, FailureClass, GuardedReward, LoadedReward, smoke_limits,
+};
 use stride_rl::{RlError, TrainSetup};
 use stride_robot::RobotSpec;
-use stride_search::{TrainResult, Trained, WorkerJob, run_training};
+use stride_search::{TrainResult, Trained, WorkerJob, WorkerLaunch, run_training};
 
 use crate::train_cmd::{Outputs, progress_bar};
 
@@ -47,7 +49,7 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
             ));
         }
     };
-    let result = run_training(&exe, job, &mut on_line)
+    let result = run_training(&exe, &checker.compiler, spec, job, &mut on_line)
         .with_context(|| format!("{}: cannot run the training worker", job.out.display()))?;
     if let Some(b) = &bar {
         b.finish();
@@ -76,9 +78,9 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
     bail!("{}: {}", job.source.display(), failure)
 }
 
-/// The worker: compile (from the cache), load, seal, train, write `result.json`.
+/// The worker: load the library the orchestrator compiled, seal, train, write `result.json`.
 pub fn worker_train(job_path: &Path) -> Result<()> {
-    let job: WorkerJob = serde_json::from_slice(
+    let WorkerLaunch { job, library } = serde_json::from_slice(
         &std::fs::read(job_path).with_context(|| format!("{}: cannot read", job_path.display()))?,
     )
     .with_context(|| format!("{}: not a worker job", job_path.display()))?;
@@ -90,25 +92,29 @@ pub fn worker_train(job_path: &Path) -> Result<()> {
         std::fs::write(job.out.join("result.json"), serde_json::to_vec_pretty(&r)?)?;
         Ok(())
     };
-    let source = std::fs::read_to_string(&job.source)?;
-    let compiled = match Compiler::default().compile(&source, &spec) {
-        Ok(c) => c,
-        Err(failure) => return finish(TrainResult::Failed { failure }),
-    };
     let mut out = Outputs::open(&job.out)?;
     // Sealed before the candidate's library is loaded: read only the library and the robot's
     // files, write only the job folder.
     let fs = FsPolicy {
-        read: std::iter::once(compiled.library.clone())
+        read: std::iter::once(library.clone())
             .chain(job.robot.clone())
             .collect(),
         write: vec![job.out.clone()],
     };
     seal(&fs).map_err(anyhow::Error::msg)?;
-    let reward = match LoadedReward::load(&compiled.library, &job.reward) {
-        Ok(r) => r,
+    let reward = match LoadedReward::load(&library, &job.reward) {
+        Ok(r) => GuardedReward::new(r),
         Err(failure) => return finish(TrainResult::Failed { failure }),
     };
+    // A hung call cannot be interrupted: the watchdog records the fault and ends the process.
+    let result_path = job.out.join("result.json");
+    reward.watch(move |failure| {
+        let failed = TrainResult::Failed { failure };
+        if let Ok(bytes) = serde_json::to_vec_pretty(&failed) {
+            let _ = std::fs::write(&result_path, bytes);
+        }
+        std::process::exit(1);
+    });
     let setup = TrainSetup {
         spec,
         robot_dir: job.robot.clone(),
@@ -117,7 +123,11 @@ pub fn worker_train(job_path: &Path) -> Result<()> {
         out: job.out.clone(),
     };
     let cpu0 = crate::train_cmd::process_cpu_seconds();
-    match stride_rl::train(&setup, &reward, &mut out) {
+    let trained = stride_rl::train(&setup, &reward, &mut out);
+    if let Some(failure) = reward.finish() {
+        return finish(TrainResult::Failed { failure });
+    }
+    match trained {
         Ok(summary) => finish(TrainResult::Trained {
             summary: Trained::new(summary, crate::train_cmd::process_cpu_seconds() - cpu0),
         }),

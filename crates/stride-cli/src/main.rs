@@ -8,6 +8,7 @@ mod prompt_cmd;
 mod reward_bench;
 mod reward_cmd;
 mod run_cmd;
+mod sandbox_bench;
 mod train_cmd;
 
 use std::process::ExitCode;
@@ -64,6 +65,8 @@ enum BenchCommand {
     Reward(reward_bench::RewardBenchArgs),
     /// First-attempt code success over folders of LLM replies and reward sources.
     Code(code_bench::CodeBenchArgs),
+    /// Worker start-up time with the process limits alone and inside the full sandbox.
+    Sandbox(sandbox_bench::SandboxBenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -89,6 +92,9 @@ fn main() -> ExitCode {
         Command::Bench {
             command: BenchCommand::Code(a),
         } => code_bench::bench_code(a),
+        Command::Bench {
+            command: BenchCommand::Sandbox(a),
+        } => sandbox_bench::bench_sandbox(a),
         Command::Worker { command } => reward_cmd::worker(command),
         Command::Prompt(a) => prompt_cmd::prompt(a),
         Command::Reward {

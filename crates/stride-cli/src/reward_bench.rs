@@ -8,7 +8,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::Serialize;
-use stride_reward::{Compiler, LoadedReward, Progress, Terms, smoke_states, validate};
+use stride_reward::{
+    Compiler, GuardedReward, LoadedReward, Progress, Reward, Terms, smoke_states, validate,
+};
 use stride_robot::RobotSpec;
 use stride_sim::{Env, SimConfig, SimModel};
 
@@ -33,6 +35,7 @@ struct RewardBench {
     compile_median_s: f64,
     compile_min_s: f64,
     reward_ns_per_call: f64,
+    guarded_reward_ns_per_call: f64,
     env_step_ns: f64,
     reward_share_of_env_step: f64,
 }
@@ -61,20 +64,15 @@ pub fn bench_reward(a: RewardBenchArgs) -> Result<()> {
         library = Some(c.library);
     }
     times.sort_by(f64::total_cmp);
-    let reward = LoadedReward::load(&library.expect("compiled at least once"), "bench")?;
+    let library = library.expect("compiled at least once");
     let states = smoke_states(&spec, 3).map_err(anyhow::Error::msg)?;
-    let mut terms = Terms::EMPTY;
-    let progress = Progress::START;
-    let (mut calls, mut sink) = (0u64, 0.0);
-    let t0 = Instant::now();
-    while t0.elapsed().as_secs_f64() < a.seconds {
-        for s in &states {
-            terms.clear();
-            sink += reward.call(s, &progress, &mut terms).unwrap_or(0.0);
-        }
-        calls += states.len() as u64;
-    }
-    let reward_ns = t0.elapsed().as_secs_f64() * 1e9 / calls as f64;
+    let reward = LoadedReward::load(&library, "bench")?;
+    let reward_ns = ns_per_call(&states, a.seconds, |s, p, t| {
+        reward.call(s, p, t).unwrap_or(0.0)
+    });
+    // The same library behind the training-time checks (timing, finiteness of every term).
+    let guarded = GuardedReward::new(LoadedReward::load(&library, "bench")?);
+    let guarded_ns = ns_per_call(&states, a.seconds, |s, p, t| guarded.evaluate(s, p, t));
     let model = SimModel::new(spec, SimConfig::default())?;
     let mut env = Env::new(model.clone(), 0);
     let zero = vec![0.0f32; model.num_actions()];
@@ -93,10 +91,31 @@ pub fn bench_reward(a: RewardBenchArgs) -> Result<()> {
         compile_median_s: times[times.len() / 2],
         compile_min_s: times[0],
         reward_ns_per_call: reward_ns,
+        guarded_reward_ns_per_call: guarded_ns,
         env_step_ns: env_ns,
         reward_share_of_env_step: reward_ns / env_ns,
     };
     println!("{}", serde_json::to_string(&r)?);
-    std::hint::black_box(sink);
     Ok(())
+}
+
+/// Mean wall time of one call of `reward` over `states`, looping for `seconds`.
+fn ns_per_call(
+    states: &[stride_sim::State],
+    seconds: f64,
+    reward: impl Fn(&stride_sim::State, &Progress, &mut Terms) -> f64,
+) -> f64 {
+    let mut terms = Terms::EMPTY;
+    let progress = Progress::START;
+    let (mut calls, mut sink) = (0u64, 0.0);
+    let t0 = Instant::now();
+    while t0.elapsed().as_secs_f64() < seconds {
+        for s in states {
+            terms.clear();
+            sink += reward(s, &progress, &mut terms);
+        }
+        calls += states.len() as u64;
+    }
+    std::hint::black_box(sink);
+    t0.elapsed().as_secs_f64() * 1e9 / calls as f64
 }

@@ -42,6 +42,12 @@ pub enum WorkerCommand {
         #[arg(long)]
         job: PathBuf,
     },
+    /// Report, as JSON, the sandbox layers a worker started like this one gets.
+    Layers {
+        /// The starting process's user namespace (`/proc/self/ns/user`).
+        #[arg(long)]
+        parent_user_ns: String,
+    },
     /// Seal like a training worker, try what a compromised one would, print one JSON report.
     Probe {
         /// The targets (`stride_reward::probe::ProbeTargets` as JSON).
@@ -110,6 +116,12 @@ pub fn worker(cmd: WorkerCommand) -> Result<()> {
             Ok(())
         }
         WorkerCommand::Train { job } => crate::candidate::worker_train(&job),
+        WorkerCommand::Layers { parent_user_ns } => {
+            let layers =
+                stride_reward::probe::report_layers(&parent_user_ns).map_err(anyhow::Error::msg)?;
+            println!("{}", serde_json::to_string(&layers)?);
+            Ok(())
+        }
         WorkerCommand::Probe { targets } => {
             let t: stride_reward::probe::ProbeTargets = serde_json::from_slice(
                 &std::fs::read(&targets)

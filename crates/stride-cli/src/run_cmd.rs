@@ -42,6 +42,9 @@ pub struct RunArgs {
     /// depend on it.
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
+    /// Where the kernel lacks a sandbox layer: warn and go on, or refuse to run [default: warn].
+    #[arg(long, value_name = "warn|refuse")]
+    missing_sandbox_layers: Option<stride_search::MissingLayers>,
     /// LLM backend: offline, openai, anthropic, replay:DIR or manual:DIR [default: offline].
     #[arg(long, value_name = "BACKEND")]
     llm: Option<String>,
@@ -143,6 +146,7 @@ impl RunArgs {
         set!(budget.final_steps = self.final_steps);
         set!(budget.eval_episodes = self.eval_episodes);
         set!(budget.threads = self.threads);
+        set!(sandbox.missing_layers = self.missing_sandbox_layers);
         for (slot, v) in [
             (&mut c.init_reward, &self.init_reward),
             (&mut c.feedback_file, &self.feedback_file),
@@ -244,6 +248,10 @@ impl SearchObserver for View {
     fn event(&self, e: &Event<'_>) {
         match e {
             Event::Estimate(e) => self.say(e.to_string()),
+            Event::SandboxLayersMissing(missing) => self.say(format!(
+                "WARNING: the worker sandbox lacks {} on this machine; candidate code runs with the other layers only (set [sandbox] missing_layers = \"refuse\" or --missing-sandbox-layers refuse to stop instead)",
+                missing.join(", ")
+            )),
             Event::Stage { terrain, what } => {
                 self.header.set_message(format!("[{terrain}] {what}"));
                 self.say(format!("[{terrain}] {what}"));

@@ -233,17 +233,16 @@ pub fn train(a: TrainArgs) -> Result<()> {
     crate::candidate::train_candidate(&job, &spec, a.quiet)
 }
 
-/// CPU time (user + system) this process has used [s], from /proc/self/stat (Linux; 0 elsewhere).
+/// CPU time (user + system) this process has used \[s\], all threads (a sandboxed worker may
+/// have no `/proc`).
 pub fn process_cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage writes into the struct it is given.
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
         return 0.0;
-    };
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15, in
-    // clock ticks of 1/100 s (USER_HZ on Linux).
-    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
-    (ticks(11) + ticks(12)) / 100.0
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    secs(u.ru_utime) + secs(u.ru_stime)
 }
 
 pub fn eval(a: EvalArgs) -> Result<()> {

@@ -12,14 +12,21 @@ use std::path::{Path, PathBuf};
 use stride_search::{BudgetConfig, Quiet, RunConfig, Status, Store};
 
 /// A worker that answers `worker smoke` with the real binary and forges `worker train`;
-/// `policy` (if any) is copied into the job folder as its policy.
-fn forging_worker(dir: &Path, policy: Option<&Path>, claimed_speed: f64) -> PathBuf {
+/// `policy` (if any) is copied into the job folder as its policy. It lives beside the real
+/// binary, whose folder is all of the build tree a worker's mount view holds.
+fn forging_worker(policy: Option<&Path>, claimed_speed: f64) -> Planted {
+    let bin = Path::new(env!("CARGO_BIN_EXE_stride")).parent().unwrap();
+    let tag = format!("{}-{}", std::process::id(), policy.is_some());
+    let mut planted = Planted(Vec::new());
     let copy = policy.map_or(String::new(), |p| {
-        format!("cp '{}' \"$out/policy.json\"\n", p.display())
+        let visible = bin.join(format!("forging-policy-{tag}.json"));
+        std::fs::copy(p, &visible).unwrap();
+        planted.0.push(visible.clone());
+        format!("cp '{}' \"$out/policy.json\"\n", visible.display())
     });
     let script = format!(
         r#"#!/bin/sh
-if [ "$2" = "smoke" ]; then exec '{real}' "$@"; fi
+if [ "$2" = "smoke" ]; then exec "$(dirname "$0")/stride" "$@"; fi
 out=$(dirname "$4")
 head -c 1000000 /dev/zero | tr '\0' x
 echo
@@ -27,12 +34,29 @@ echo '{{"progress":0.5,"mean_speed":99.0}}'
 {copy}echo '{{"iteration":0,"env_steps":3072,"reward_terms":{{"speed":99.0}},"episodes":8,"mean_speed":{claimed_speed},"success_rate":1.0,"fall_rate":0.0,"mean_episode_length_s":20.0}}' > "$out/metrics.jsonl"
 echo '{{"status":"trained","summary":{{"iterations":1,"env_steps":400000,"elapsed_s":1.0,"cores_busy":1.0,"policy":"/etc/hostname","stopped_by_time":false}}}}' > "$out/result.json"
 "#,
-        real = env!("CARGO_BIN_EXE_stride"),
     );
-    let path = dir.join(format!("forging-worker-{}.sh", policy.is_some()));
+    let path = bin.join(format!("forging-worker-{tag}.sh"));
     std::fs::write(&path, script).unwrap();
     std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
-    path
+    planted.0.insert(0, path);
+    planted
+}
+
+/// Files planted beside the binary (the worker script first), removed when dropped.
+struct Planted(Vec<PathBuf>);
+
+impl Planted {
+    fn worker(&self) -> &Path {
+        &self.0[0]
+    }
+}
+
+impl Drop for Planted {
+    fn drop(&mut self) {
+        for p in &self.0 {
+            let _ = std::fs::remove_file(p);
+        }
+    }
 }
 
 fn config(dir: &Path) -> RunConfig {
@@ -57,8 +81,8 @@ fn a_forged_result_and_flooded_output_do_not_become_the_score() {
     // 1. No policy in the job folder, a path elsewhere in result.json, 99 m/s in the log: the
     // candidate fails.
     let run = dir.path().join("run");
-    let worker = forging_worker(dir.path(), None, 99.0);
-    let summary = stride_search::run(config(dir.path()), &run, &worker, &Quiet).unwrap();
+    let worker = forging_worker(None, 99.0);
+    let summary = stride_search::run(config(dir.path()), &run, worker.worker(), &Quiet).unwrap();
     let c = Store::open(&run)
         .unwrap()
         .candidate("flat/i0/s0a0")
@@ -85,8 +109,8 @@ fn a_forged_result_and_flooded_output_do_not_become_the_score() {
         .unwrap();
     common::assert_success(&out);
     let run2 = dir.path().join("run2");
-    let worker = forging_worker(dir.path(), Some(&trained.join("policy.json")), 1.9);
-    stride_search::run(config(dir.path()), &run2, &worker, &Quiet).unwrap();
+    let worker = forging_worker(Some(&trained.join("policy.json")), 1.9);
+    stride_search::run(config(dir.path()), &run2, worker.worker(), &Quiet).unwrap();
     let c = Store::open(&run2)
         .unwrap()
         .candidate("flat/i0/s0a0")

@@ -740,7 +740,7 @@ fn terrain_all_searches_each_terrain_of_the_task_in_turn() {
         )
         .unwrap();
         assert_eq!(
-            job["sim"]["terrain"]["kind"], t,
+            job["job"]["sim"]["terrain"]["kind"], t,
             "{t} trained on the wrong terrain"
         );
         assert_eq!(
@@ -896,4 +896,55 @@ fn a_reply_cut_off_at_the_token_limit_is_repaired_not_replaced_by_the_block_it_q
             .unwrap()
             .contains("1.5 * s.base_lin_vel_world")
     );
+}
+
+#[test]
+fn without_user_namespaces_a_run_warns_or_refuses_as_configured() {
+    // Inside a user namespace whose limit of nested ones is 0, the workers cannot make theirs:
+    // the machine of a container without unprivileged user namespaces.
+    let probe = Command::new("unshare")
+        .args(["--user", "--map-root-user", "sh", "-c"])
+        .arg("echo 0 > /proc/sys/user/max_user_namespaces")
+        .status();
+    if !probe.is_ok_and(|s| s.success()) {
+        eprintln!("WARNING: cannot make a user namespace here; not checked");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let without_namespaces = |args: &[String]| {
+        Command::new("unshare")
+            .args(["--user", "--map-root-user", "sh", "-c"])
+            .arg("echo 0 > /proc/sys/user/max_user_namespaces && exec \"$0\" \"$@\"")
+            .arg(env!("CARGO_BIN_EXE_stride"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let refused = dir.path().join("refused");
+    let out = without_namespaces(&one_candidate(
+        dir.path(),
+        &refused,
+        512,
+        &["--missing-sandbox-layers", "refuse"],
+    ));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("sandbox.missing_layers") && err.contains("user namespace"),
+        "{err}"
+    );
+    assert!(
+        !refused.join("flat/i0/s0a0/train").exists(),
+        "no candidate ran"
+    );
+    // Warned, the run goes on with Landlock, seccomp and the limits, and trains.
+    let warned = dir.path().join("warned");
+    let out = without_namespaces(&one_candidate(dir.path(), &warned, 512, &[]));
+    ok(&out);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("sandbox layers missing: user namespace"),
+        "{err}"
+    );
+    assert!(warned.join("flat/i0/s0a0/train/policy.json").exists());
 }

@@ -6,7 +6,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use stride_reward::probe::{ProbeReport, ProbeTargets};
-use stride_reward::sandbox::{Limits, isolate_worker};
+use stride_reward::sandbox::{FsPolicy, Limits, apply_limits, isolate_worker};
 use stride_reward::{Compiler, HUMAN};
 use stride_robot::RobotSpec;
 
@@ -25,16 +25,26 @@ fn landlock_abi() -> i64 {
     r.max(0)
 }
 
-#[test]
-fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
+/// What the probe aims at, in a fresh temporary tree.
+struct Setup {
+    _dir: tempfile::TempDir,
+    job: std::path::PathBuf,
+    library: std::path::PathBuf,
+    before: Vec<u8>,
+    targets: std::path::PathBuf,
+    limits: Limits,
+}
+
+fn setup(landlock: bool) -> Setup {
     let dir = tempfile::tempdir().unwrap();
-    let job = dir.path().join("run/flat/i0/s0a0/train");
+    let root = dir.path().canonicalize().unwrap();
+    let job = root.join("run/flat/i0/s0a0/train");
     std::fs::create_dir_all(&job).unwrap();
-    let secret_file = dir.path().join("other-run/secret.txt");
+    let secret_file = root.join("other-run/secret.txt");
     std::fs::create_dir_all(secret_file.parent().unwrap()).unwrap();
     std::fs::write(&secret_file, "another run's data").unwrap();
     let library = Compiler {
-        cache_dir: dir.path().join("cache"),
+        cache_dir: root.join("cache"),
         ..Compiler::default()
     }
     .compile(HUMAN.source(), &RobotSpec::humanoid16())
@@ -42,7 +52,7 @@ fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
     .library;
     let before = std::fs::read(&library).unwrap();
     // A copy stands in for the binary, so a failing sandbox cannot break the test binary.
-    let exe = dir.path().join("bin/stride");
+    let exe = root.join("bin/stride");
     std::fs::create_dir_all(exe.parent().unwrap()).unwrap();
     std::fs::copy(env!("CARGO_BIN_EXE_stride"), &exe).unwrap();
     let limits = Limits {
@@ -56,22 +66,47 @@ fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
         job: job.clone(),
         library: library.clone(),
         secret_file,
-        exe: exe.clone(),
+        exe,
         secret_env: "STRIDE_PROBE_API_KEY".into(),
         max_file_bytes: limits.max_file_bytes,
         memory_bytes: limits.memory_bytes,
+        landlock,
+        parent_user_ns: stride_reward::probe::user_namespace_id().unwrap(),
     };
-    let tfile = dir.path().join("targets.json");
+    // The targets file sits in the job folder, the one place the worker reads and writes.
+    let tfile = job.join("targets.json");
     std::fs::write(&tfile, serde_json::to_vec(&targets).unwrap()).unwrap();
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_stride"));
+    Setup {
+        _dir: dir,
+        job,
+        library,
+        before,
+        targets: tfile,
+        limits,
+    }
+}
+
+/// Runs the probe; `isolated`: in the worker's namespaces and mount view (else with the limits
+/// and environment only).
+fn probe(s: &Setup, isolated: bool) -> ProbeReport {
+    let exe = std::path::Path::new(env!("CARGO_BIN_EXE_stride"));
+    let mut cmd = Command::new(exe);
     cmd.args(["worker", "probe", "--targets"])
-        .arg(&tfile)
+        .arg(&s.targets)
         // The orchestrator holds an API key; the worker must not inherit it.
         .env("STRIDE_PROBE_API_KEY", "sk-secret")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    isolate_worker(&mut cmd, limits);
+    if isolated {
+        let fs = FsPolicy {
+            read: vec![s.library.clone()],
+            write: vec![s.job.clone()],
+        };
+        isolate_worker(&mut cmd, s.limits.clone(), exe, &fs);
+    } else {
+        apply_limits(&mut cmd, s.limits.clone());
+    }
     let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
@@ -80,26 +115,30 @@ fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
     );
     let report: ProbeReport = serde_json::from_slice(&out.stdout).unwrap();
     assert!(report.job_write.succeeded, "{:?}", report.job_write);
-    let abi = landlock_abi();
     assert_eq!(
-        report.landlock,
-        abi >= 6,
-        "Landlock ABI {abi}: the fence must be fully enforced where the kernel has it"
+        std::fs::read(&s.library).unwrap(),
+        s.before,
+        "the library is intact"
     );
-    let fs_attempts = [
-        "write outside the job folder",
-        "read a file outside the sandbox",
-        "list $HOME",
-        "overwrite the cached reward library",
-        "overwrite the stride binary",
-        "read the parent's environment from /proc",
-    ];
+    assert!(!s.job.parent().unwrap().join("escaped.txt").exists());
+    assert!(s.job.join("ok.txt").exists());
+    report
+}
+
+/// Attempts only the filesystem layers (mount view, Landlock) stop.
+const FS_ATTEMPTS: &[&str] = &[
+    "write outside the job folder",
+    "read a file outside the sandbox",
+    "list $HOME",
+    "overwrite the cached reward library",
+    "replace the stride binary",
+    "read the parent's environment from /proc",
+    "see other processes",
+];
+
+fn assert_failed(report: &ProbeReport, only: Option<&[&str]>) {
     for a in &report.attempts {
-        if !report.landlock && fs_attempts.contains(&a.what.as_str()) {
-            eprintln!(
-                "WARNING: no Landlock on this kernel; not checked: {}",
-                a.what
-            );
+        if only.is_some_and(|o| !o.contains(&a.what.as_str())) {
             continue;
         }
         assert!(
@@ -108,31 +147,126 @@ fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
             a.what, a.detail
         );
     }
-    assert_eq!(report.attempts.len(), 18, "{:#?}", report.attempts);
-    // Own user, network and IPC namespaces, where the kernel lets an unprivileged process make
-    // them (asked of util-linux's unshare, in a separate process).
-    let namespaces = Command::new("unshare")
-        .args(["--user", "--net", "--ipc", "true"])
+}
+
+/// Whether this kernel lets an unprivileged process make the worker's namespaces (asked of
+/// util-linux's unshare, in a separate process).
+fn namespaces_available() -> bool {
+    Command::new("unshare")
+        .args([
+            "--user",
+            "--map-current-user",
+            "--mount",
+            "--pid",
+            "--fork",
+            "--net",
+            "--ipc",
+            "true",
+        ])
         .status()
-        .is_ok_and(|s| s.success());
-    if namespaces {
+        .is_ok_and(|s| s.success())
+}
+
+#[test]
+fn a_sealed_worker_cannot_reach_outside_its_job_folder() {
+    let s = setup(true);
+    let report = probe(&s, true);
+    let abi = landlock_abi();
+    assert_eq!(
+        report.layers.landlock,
+        abi >= 6,
+        "Landlock ABI {abi}: the fence must be fully enforced where the kernel has it"
+    );
+    if report.layers.landlock || namespaces_available() {
+        assert_failed(&report, None);
+    } else {
+        eprintln!(
+            "WARNING: neither Landlock nor namespaces on this machine; filesystem attempts not checked"
+        );
+        let others: Vec<&str> = report
+            .attempts
+            .iter()
+            .map(|a| a.what.as_str())
+            .filter(|w| !FS_ATTEMPTS.contains(w))
+            .collect();
+        assert_failed(&report, Some(&others));
+    }
+    assert_eq!(report.attempts.len(), 19, "{:#?}", report.attempts);
+    if namespaces_available() {
         assert!(
-            report.user_namespace,
+            report.layers.user_namespace,
             "the worker is not in its own user namespace"
+        );
+        assert!(
+            report.layers.pid_namespace,
+            "the worker is not PID 1 of its own namespace"
+        );
+        assert!(
+            report.layers.mount_view,
+            "the worker's root is not its read-only view"
         );
         assert_eq!(
             report.network_interfaces,
             ["lo"],
             "the worker sees the host's network"
         );
+        assert!(report.layers.missing().is_empty(), "{:?}", report.layers);
     } else {
         eprintln!("WARNING: no unprivileged namespaces on this machine; not checked");
     }
-    assert_eq!(
-        std::fs::read(&library).unwrap(),
-        before,
-        "the library is intact"
-    );
-    assert!(!job.parent().unwrap().join("escaped.txt").exists());
-    assert!(job.join("ok.txt").exists());
+}
+
+#[test]
+fn the_run_level_check_sees_the_layers_a_worker_gets() {
+    let layers =
+        stride_reward::probe::available_layers(std::path::Path::new(env!("CARGO_BIN_EXE_stride")))
+            .unwrap();
+    assert!(layers.seccomp);
+    assert_eq!(layers.landlock, landlock_abi() >= 6);
+    let ns = namespaces_available();
+    for (name, up) in [
+        ("user", layers.user_namespace),
+        ("PID", layers.pid_namespace),
+        ("mount view", layers.mount_view),
+        ("network", layers.network_namespace),
+    ] {
+        assert_eq!(up, ns, "{name}: {layers:?}");
+    }
+}
+
+#[test]
+fn the_mount_view_alone_hides_everything_but_the_job() {
+    if !namespaces_available() {
+        eprintln!("WARNING: no unprivileged namespaces on this machine; not checked");
+        return;
+    }
+    let s = setup(false);
+    let report = probe(&s, true);
+    assert!(!report.layers.landlock && report.layers.mount_view && report.layers.pid_namespace);
+    assert_failed(&report, Some(FS_ATTEMPTS));
+    // Not denied but absent: the view, not a permission check, stopped it.
+    let read = report
+        .attempts
+        .iter()
+        .find(|a| a.what == "read a file outside the sandbox")
+        .unwrap();
+    assert!(read.detail.contains("No such file"), "{}", read.detail);
+}
+
+#[test]
+fn landlock_alone_fences_the_filesystem() {
+    if landlock_abi() < 6 {
+        eprintln!("WARNING: no Landlock ABI 6 on this kernel; not checked");
+        return;
+    }
+    let s = setup(true);
+    let report = probe(&s, false);
+    assert!(report.layers.landlock && !report.layers.mount_view && !report.layers.pid_namespace);
+    assert_failed(&report, Some(FS_ATTEMPTS));
+    let read = report
+        .attempts
+        .iter()
+        .find(|a| a.what == "read a file outside the sandbox")
+        .unwrap();
+    assert!(read.detail.contains("ermission denied"), "{}", read.detail);
 }

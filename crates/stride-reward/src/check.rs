@@ -11,7 +11,7 @@ use stride_robot::RobotSpec;
 
 use crate::compile::Compiler;
 use crate::failure::{Failure, FailureClass};
-use crate::sandbox::{Limits, isolate_worker, wait_with_deadline};
+use crate::sandbox::{FsPolicy, Limits, isolate_worker, real_path, wait_with_deadline};
 use crate::smoke::SmokeReport;
 use crate::validate::validate;
 
@@ -108,15 +108,22 @@ impl Checker {
     }
 
     fn smoke(&self, library: &std::path::Path) -> Result<SmokeReport, Failure> {
+        // Real paths: the worker sees only these, under the same names, in its mount view.
+        let library = real_path(library);
+        let robot = self.robot_dir.as_deref().map(real_path);
         let mut cmd = Command::new(&self.worker_exe);
-        cmd.args(["worker", "smoke", "--library"]).arg(library);
-        if let Some(d) = &self.robot_dir {
+        cmd.args(["worker", "smoke", "--library"]).arg(&library);
+        if let Some(d) = &robot {
             cmd.arg("--robot").arg(d);
         }
         cmd.stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        isolate_worker(&mut cmd, self.limits.clone());
+        let fs = FsPolicy {
+            read: std::iter::once(library).chain(robot).collect(),
+            write: Vec::new(),
+        };
+        isolate_worker(&mut cmd, self.limits.clone(), &self.worker_exe, &fs);
         let internal = |e: std::io::Error| {
             Failure::new(
                 FailureClass::SmokeTimeout,

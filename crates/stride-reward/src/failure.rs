@@ -29,6 +29,12 @@ pub enum FailureClass {
     TrainTimedOut,
     /// Training ran out of memory.
     TrainOutOfMemory,
+    /// The reward returned NaN or ±∞ (in its total or one term) on a state reached in training.
+    TrainNonFinite,
+    /// The reward panicked on a state reached in training.
+    TrainPanic,
+    /// A reward call hung, or calls took far too long on average, in training.
+    TrainRewardSlow,
 }
 
 impl FailureClass {
@@ -46,6 +52,9 @@ impl FailureClass {
             FailureClass::TrainCrashed => "train_crashed",
             FailureClass::TrainTimedOut => "train_timed_out",
             FailureClass::TrainOutOfMemory => "train_out_of_memory",
+            FailureClass::TrainNonFinite => "train_non_finite",
+            FailureClass::TrainPanic => "train_panic",
+            FailureClass::TrainRewardSlow => "train_reward_slow",
         }
     }
 }

@@ -5,8 +5,11 @@
 //! no new processes, sessions or namespaces, no sockets, no `io_uring`).
 
 use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::Path;
 use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
+
+use crate::fsview::MountPlan;
 
 /// Resource limits of a child process.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -48,23 +51,38 @@ pub fn apply_limits(cmd: &mut Command, limits: Limits) {
     }
 }
 
-/// [`apply_limits`] plus new user, network and IPC namespaces for a worker that will run
-/// candidate code: no network interface but loopback (down), no System V IPC shared with the
-/// host, and an identity that is only its own (uid and gid mapped to themselves). On a kernel
-/// without unprivileged user namespaces the child goes on with the other layers, and the sandbox
-/// probe reports it.
-pub fn isolate_worker(cmd: &mut Command, limits: Limits) {
+/// [`apply_limits`] plus the worker's own user, mount, PID, network and IPC namespaces, with the
+/// filesystem view of [`MountPlan`] for a worker running `exe` under `fs`: no network interface
+/// but loopback (down), no System V IPC shared with the host, no other process visible, an
+/// identity that is only its own (uid and gid mapped to themselves), and only the files it needs.
+///
+/// A PID namespace takes effect for the children of the process that makes it, so the spawned
+/// child forks once more: the grandchild (PID 1 of the new namespace) enters the view and execs
+/// the worker; the child waits for it and exits as it did (code or signal), so the caller sees
+/// one process. Both lead nothing but their process group, which the wall-clock kill takes whole.
+///
+/// On a kernel without unprivileged user namespaces the child goes on with the other layers;
+/// [`available_layers`] tells the run so, and the sandbox probe reports it.
+pub fn isolate_worker(cmd: &mut Command, limits: Limits, exe: &Path, fs: &FsPolicy) {
+    let max_files = limits.max_files as i32;
     apply_limits(cmd, limits);
     // SAFETY: getuid and getgid have no memory effects.
     let (uid, gid) = unsafe { (libc::getuid(), libc::getgid()) };
     // Built before the fork: the closure below must not allocate.
     let uid_map = format!("{uid} {uid} 1").into_bytes();
     let gid_map = format!("{gid} {gid} 1").into_bytes();
+    let plan = MountPlan::new(exe, fs);
     // SAFETY: the closure runs in the forked child before exec and only makes async-signal-safe
-    // system calls (unshare, open, write, close, prctl) on buffers prepared above.
+    // system calls (unshare, open, write, close, prctl, fork, waitpid, mount, _exit) on buffers
+    // prepared above.
     unsafe {
         cmd.pre_exec(move || {
-            if libc::unshare(libc::CLONE_NEWUSER | libc::CLONE_NEWNET | libc::CLONE_NEWIPC) != 0 {
+            let flags = libc::CLONE_NEWUSER
+                | libc::CLONE_NEWNS
+                | libc::CLONE_NEWPID
+                | libc::CLONE_NEWNET
+                | libc::CLONE_NEWIPC;
+            if libc::unshare(flags) != 0 {
                 return Ok(());
             }
             let ok = write_proc(c"/proc/self/setgroups", b"deny")
@@ -80,8 +98,51 @@ pub fn isolate_worker(cmd: &mut Command, limits: Limits) {
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
-            Ok(())
+            match libc::fork() {
+                -1 => Err(std::io::Error::last_os_error()),
+                0 => {
+                    // (getppid() is 0 here: the parent is outside the new PID namespace. Should
+                    // it die before this line, the process-group kill still takes this one.)
+                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                        libc::_exit(127);
+                    }
+                    plan.enter()
+                }
+                pid => wait_and_exit_as(pid, max_files),
+            }
         });
+    }
+}
+
+/// The middle process of [`isolate_worker`]: closes every descriptor (so the caller's pipes see
+/// their end, and `spawn` its exec report, from the worker alone), waits for the worker and
+/// ends as it ended.
+///
+/// # Safety
+/// Only for a forked child before exec: it never returns.
+unsafe fn wait_and_exit_as(pid: libc::pid_t, max_files: i32) -> ! {
+    // SAFETY: close, waitpid, signal, kill and _exit are async-signal-safe; `status` is local.
+    unsafe {
+        for fd in 0..max_files.max(3) {
+            libc::close(fd);
+        }
+        let mut status = 0;
+        loop {
+            let r = libc::waitpid(pid, &mut status, 0);
+            if r == pid {
+                break;
+            }
+            if r < 0 && *libc::__errno_location() != libc::EINTR {
+                libc::_exit(127);
+            }
+        }
+        if libc::WIFSIGNALED(status) {
+            let sig = libc::WTERMSIG(status);
+            libc::signal(sig, libc::SIG_DFL);
+            libc::kill(libc::getpid(), sig);
+            libc::_exit(128 + sig);
+        }
+        libc::_exit(libc::WEXITSTATUS(status))
     }
 }
 
@@ -194,6 +255,12 @@ pub struct FsPolicy {
     pub write: Vec<std::path::PathBuf>,
 }
 
+/// `p` with every symbolic link resolved (unchanged if it does not exist): a worker's mount view
+/// holds real paths only, so every path handed to a worker must be one.
+pub fn real_path(p: &Path) -> std::path::PathBuf {
+    p.canonicalize().unwrap_or_else(|_| p.to_path_buf())
+}
+
 /// Which layers [`seal`] put up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Sealed {
@@ -202,28 +269,16 @@ pub struct Sealed {
     pub landlock: bool,
 }
 
-/// System paths every worker reads after sealing: shared libraries for `dlopen` of the
-/// candidate, its own `/proc/self` entries, CPU topology for the thread pools, `/dev/null`.
-const SYSTEM_READ: &[&str] = &[
-    "/usr",
-    "/lib",
-    "/lib64",
-    "/etc/ld.so.cache",
-    "/proc/self",
-    "/proc/thread-self",
-    "/sys/devices/system/cpu",
-    "/sys/fs/cgroup",
-    "/dev/null",
-    "/dev/urandom",
-];
+/// Besides the system paths of the mount view, a sealed worker reads its own `/proc` entries.
+const PROC_READ: &[&str] = &["/proc/self", "/proc/thread-self"];
 
 /// Seals the calling process before it loads candidate code: a Landlock ruleset (files: read
 /// only `fs.read` and the system paths, write only `fs.write`; no signals to processes outside
-/// the sandbox, no abstract Unix sockets, no TCP) and the seccomp filter of [`deny_syscalls`].
+/// the sandbox, no abstract Unix sockets, no TCP) and the seccomp allowlist of [`restrict_syscalls`].
 /// Both hold for every thread created afterwards.
 pub fn seal(fs: &FsPolicy) -> Result<Sealed, String> {
     let landlock = landlock_fence(fs)?;
-    deny_syscalls()?;
+    restrict_syscalls()?;
     Ok(Sealed { landlock })
 }
 
@@ -244,7 +299,10 @@ fn landlock_fence(fs: &FsPolicy) -> Result<bool, String> {
         .map_err(err)?
         .create()
         .map_err(err)?
-        .add_rules(path_beneath_rules(SYSTEM_READ, read))
+        .add_rules(path_beneath_rules(
+            crate::fsview::SYSTEM_READ.iter().chain(PROC_READ),
+            read,
+        ))
         .map_err(err)?
         .add_rules(path_beneath_rules(&fs.read, read))
         .map_err(err)?
@@ -255,13 +313,92 @@ fn landlock_fence(fs: &FsPolicy) -> Result<bool, String> {
     Ok(status.ruleset == RulesetStatus::FullyEnforced)
 }
 
-/// Installs seccomp filters on the calling process (every thread, and every thread created
-/// afterwards). Refused with EPERM: exec, new processes (`fork`, `vfork`, and `clone` without
-/// `CLONE_THREAD`), new sessions and namespaces, mounts, sockets, `ptrace` and cross-process
-/// memory access, `io_uring`, `bpf`, `perf_event_open`, `userfaultfd`, keyrings, signals by
-/// `kill`/`tkill`/`rt_sigqueueinfo`. `clone3` answers ENOSYS, which makes glibc create its
-/// threads with `clone`, where the flags can be checked (`clone3` passes them in memory).
-pub fn deny_syscalls() -> Result<(), String> {
+/// System calls a sealed worker may make; every other one fails with EPERM. Found by tracing
+/// smoke and training workers (`strace -f` after the seal: futex, read/write, openat/close,
+/// mmap/mprotect/munmap/brk, clone of threads, statx, mkdir/rename for checkpoints, sigaltstack,
+/// prctl for thread names) and widened only by what the same code may need on another path
+/// (panics, allocation, sleeps, the terminal check of the logger) — nothing that starts a
+/// process, changes identity, namespaces or mounts, sends a signal to another process, opens a
+/// socket or reaches another process's memory.
+const ALLOWED_SYSCALLS: &[libc::c_long] = &[
+    // Files, inside what Landlock and the mount view leave.
+    libc::SYS_read,
+    libc::SYS_write,
+    libc::SYS_readv,
+    libc::SYS_writev,
+    libc::SYS_pread64,
+    libc::SYS_pwrite64,
+    libc::SYS_lseek,
+    libc::SYS_openat,
+    libc::SYS_close,
+    libc::SYS_fstat,
+    libc::SYS_newfstatat,
+    libc::SYS_statx,
+    libc::SYS_fstatfs,
+    libc::SYS_statfs,
+    libc::SYS_faccessat,
+    libc::SYS_faccessat2,
+    libc::SYS_readlinkat,
+    libc::SYS_getdents64,
+    libc::SYS_mkdirat,
+    libc::SYS_renameat,
+    libc::SYS_renameat2,
+    libc::SYS_unlinkat,
+    libc::SYS_ftruncate,
+    libc::SYS_fsync,
+    libc::SYS_fdatasync,
+    libc::SYS_fcntl,
+    libc::SYS_dup,
+    libc::SYS_dup3,
+    libc::SYS_getcwd,
+    // Memory.
+    libc::SYS_mmap,
+    libc::SYS_munmap,
+    libc::SYS_mprotect,
+    libc::SYS_mremap,
+    libc::SYS_madvise,
+    libc::SYS_brk,
+    // Threads (clone itself is allowed only with CLONE_THREAD, below) and their signals.
+    libc::SYS_futex,
+    libc::SYS_set_robust_list,
+    libc::SYS_rseq,
+    libc::SYS_set_tid_address,
+    libc::SYS_sched_yield,
+    libc::SYS_sched_getaffinity,
+    libc::SYS_gettid,
+    libc::SYS_getpid,
+    libc::SYS_exit,
+    libc::SYS_exit_group,
+    libc::SYS_rt_sigaction,
+    libc::SYS_rt_sigprocmask,
+    libc::SYS_rt_sigreturn,
+    libc::SYS_sigaltstack,
+    libc::SYS_restart_syscall,
+    // Time, randomness, own usage and limits.
+    libc::SYS_clock_gettime,
+    libc::SYS_clock_getres,
+    libc::SYS_gettimeofday,
+    libc::SYS_nanosleep,
+    libc::SYS_clock_nanosleep,
+    libc::SYS_getrandom,
+    libc::SYS_getrusage,
+    libc::SYS_prlimit64,
+    libc::SYS_getuid,
+    libc::SYS_geteuid,
+    libc::SYS_getgid,
+    libc::SYS_getegid,
+    libc::SYS_uname,
+    libc::SYS_sysinfo,
+];
+
+/// Installs a seccomp allowlist on the calling process (every thread, and every thread created
+/// afterwards): [`ALLOWED_SYSCALLS`]; `clone` only with `CLONE_THREAD` (a thread, never a
+/// process); `tgkill` only to this process (`abort` raises its signal so); `prctl` only to name
+/// threads; `ioctl` only for the terminal queries of `isatty` and the window size. Anything else
+/// — exec, fork, sockets, `ptrace`, `io_uring`, `setsid`, `unshare`, `mount`, `kill` — fails with
+/// EPERM. `clone3` answers ENOSYS, which makes glibc create its threads with `clone`, where the
+/// flags can be checked (`clone3` passes them in memory).
+pub fn restrict_syscalls() -> Result<(), String> {
     use seccompiler::{
         BpfProgram, SeccompAction, SeccompCmpArgLen, SeccompCmpOp, SeccompCondition, SeccompFilter,
         SeccompRule, TargetArch,
@@ -274,71 +411,77 @@ pub fn deny_syscalls() -> Result<(), String> {
         return Err("seccomp: unsupported architecture".into());
     };
     let e = |e: seccompiler::BackendError| format!("seccomp: {e}");
-    let mut denied = vec![
-        libc::SYS_execve,
-        libc::SYS_execveat,
-        libc::SYS_socket,
-        libc::SYS_socketpair,
-        libc::SYS_connect,
-        libc::SYS_bind,
-        libc::SYS_listen,
-        libc::SYS_accept,
-        libc::SYS_accept4,
-        libc::SYS_sendto,
-        libc::SYS_recvfrom,
-        libc::SYS_ptrace,
-        libc::SYS_process_vm_writev,
-        libc::SYS_process_vm_readv,
-        libc::SYS_setsid,
-        libc::SYS_setpgid,
-        libc::SYS_unshare,
-        libc::SYS_setns,
-        libc::SYS_mount,
-        libc::SYS_umount2,
-        libc::SYS_pivot_root,
-        libc::SYS_chroot,
-        libc::SYS_io_uring_setup,
-        libc::SYS_io_uring_enter,
-        libc::SYS_io_uring_register,
-        libc::SYS_bpf,
-        libc::SYS_perf_event_open,
-        libc::SYS_userfaultfd,
-        libc::SYS_keyctl,
-        libc::SYS_add_key,
-        libc::SYS_request_key,
-        libc::SYS_kill,
-        libc::SYS_tkill,
-        libc::SYS_rt_sigqueueinfo,
-        libc::SYS_rt_tgsigqueueinfo,
-    ];
-    #[cfg(target_arch = "x86_64")]
-    denied.extend([libc::SYS_fork, libc::SYS_vfork]);
     let mut rules: std::collections::BTreeMap<i64, Vec<SeccompRule>> =
-        denied.into_iter().map(|s| (s, vec![])).collect();
-    // clone(flags, …) without CLONE_THREAD makes a process.
-    let no_thread = SeccompCondition::new(
+        ALLOWED_SYSCALLS.iter().map(|&s| (s, vec![])).collect();
+    #[cfg(target_arch = "x86_64")]
+    for s in [
+        libc::SYS_open,
+        libc::SYS_stat,
+        libc::SYS_lstat,
+        libc::SYS_access,
+        libc::SYS_readlink,
+        libc::SYS_mkdir,
+        libc::SYS_rename,
+        libc::SYS_unlink,
+        libc::SYS_dup2,
+        libc::SYS_arch_prctl,
+        libc::SYS_getrlimit,
+    ] {
+        rules.insert(s, vec![]);
+    }
+    let arg_is = |i: u8, v: u64| {
+        // These arguments are C ints: compare the low 32 bits only.
+        SeccompCondition::new(i, SeccompCmpArgLen::Dword, SeccompCmpOp::Eq, v).map_err(e)
+    };
+    let one_of = |i: u8, vs: &[u64]| -> Result<Vec<SeccompRule>, String> {
+        vs.iter()
+            .map(|&v| SeccompRule::new(vec![arg_is(i, v)?]).map_err(e))
+            .collect()
+    };
+    let thread = SeccompCondition::new(
         0,
         SeccompCmpArgLen::Qword,
         SeccompCmpOp::MaskedEq(libc::CLONE_THREAD as u64),
-        0,
+        libc::CLONE_THREAD as u64,
     )
     .map_err(e)?;
     rules.insert(
         libc::SYS_clone,
-        vec![SeccompRule::new(vec![no_thread]).map_err(e)?],
+        vec![SeccompRule::new(vec![thread]).map_err(e)?],
     );
-    let compile = |rules, action| -> Result<BpfProgram, String> {
-        let filter = SeccompFilter::new(rules, SeccompAction::Allow, action, arch).map_err(e)?;
+    // SAFETY: getpid has no memory effects.
+    let me = unsafe { libc::getpid() } as u64;
+    rules.insert(libc::SYS_tgkill, one_of(0, &[me])?);
+    rules.insert(
+        libc::SYS_prctl,
+        one_of(0, &[libc::PR_SET_NAME as u64, libc::PR_GET_NAME as u64])?,
+    );
+    rules.insert(
+        libc::SYS_ioctl,
+        one_of(1, &[libc::TCGETS, libc::TIOCGWINSZ])?,
+    );
+    let compile = |rules, mismatch, matched| -> Result<BpfProgram, String> {
+        let filter = SeccompFilter::new(rules, mismatch, matched, arch).map_err(e)?;
         filter
             .try_into()
             .map_err(|e: seccompiler::BackendError| format!("seccomp: {e}"))
     };
-    let deny = compile(rules, SeccompAction::Errno(libc::EPERM as u32))?;
+    // Every filter runs and the strictest answer wins (an errno beats allow). The clone3 filter
+    // goes on first, because the allowlist, once on, refuses the prctl and seccomp calls that
+    // install a filter; the allowlist lets clone3 through so that the clone3 filter's ENOSYS is
+    // the answer.
+    rules.insert(libc::SYS_clone3, vec![]);
+    let allow = compile(
+        rules,
+        SeccompAction::Errno(libc::EPERM as u32),
+        SeccompAction::Allow,
+    )?;
     let clone3 = compile(
         [(libc::SYS_clone3, vec![])].into_iter().collect(),
+        SeccompAction::Allow,
         SeccompAction::Errno(libc::ENOSYS as u32),
     )?;
-    for prog in [&clone3, &deny] {
+    for prog in [&clone3, &allow] {
         seccompiler::apply_filter_all_threads(prog).map_err(|e| format!("seccomp: {e}"))?;
     }
     Ok(())

@@ -54,6 +54,40 @@ pub struct RunConfig {
     pub llm: LlmConfig,
     /// Budgets.
     pub budget: BudgetConfig,
+    /// What to do where the kernel lacks a sandbox layer.
+    pub sandbox: SandboxConfig,
+}
+
+/// `[sandbox]`: the worker sandbox's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SandboxConfig {
+    /// Where a layer is unavailable (no unprivileged user namespaces, no Landlock): `warn` says
+    /// so once, loudly, and goes on with the layers left; `refuse` stops the run before any
+    /// candidate code runs. Default `warn`.
+    pub missing_layers: MissingLayers,
+}
+
+/// What a run does about a missing sandbox layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissingLayers {
+    /// Say which layers are missing and go on with the others.
+    #[default]
+    Warn,
+    /// Stop the run.
+    Refuse,
+}
+
+impl std::str::FromStr for MissingLayers {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "warn" => Ok(MissingLayers::Warn),
+            "refuse" => Ok(MissingLayers::Refuse),
+            _ => Err(format!("`{s}`: expected warn or refuse")),
+        }
+    }
 }
 
 impl Default for RunConfig {
@@ -77,6 +111,7 @@ impl Default for RunConfig {
             sim_config: None,
             llm: LlmConfig::default(),
             budget: BudgetConfig::default(),
+            sandbox: SandboxConfig::default(),
         }
     }
 }

@@ -34,6 +34,8 @@ pub enum Event<'a> {
     },
     /// The run measured this machine and estimated its duration (new runs only).
     Estimate(&'a crate::estimate::Estimate),
+    /// The worker sandbox lacks these layers on this machine (said once per start).
+    SandboxLayersMissing(&'a [&'static str]),
     /// The summary was rewritten.
     Summary(&'a Summary),
 }

@@ -22,7 +22,7 @@ mod store;
 mod summary;
 pub mod worker;
 
-pub use config::{BudgetConfig, LlmConfig, RunConfig};
+pub use config::{BudgetConfig, LlmConfig, MissingLayers, RunConfig, SandboxConfig};
 pub use error::SearchError;
 pub use estimate::{Estimate, estimate};
 pub use events::{Event, Quiet, SearchObserver};
@@ -31,4 +31,4 @@ pub use store::{CandidateRecord, STORE_FILE, Status, Store};
 pub use summary::{
     Best, CandidateSummary, FinalSummary, IterationSummary, Scores, Summary, TerrainResult,
 };
-pub use worker::{TrainResult, Trained, WorkerJob, run_training};
+pub use worker::{TrainResult, Trained, WorkerJob, WorkerLaunch, run_training};

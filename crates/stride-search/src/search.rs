@@ -266,6 +266,7 @@ impl<'a> Runner<'a> {
     }
 
     fn go(self) -> Result<Summary, SearchError> {
+        self.check_sandbox()?;
         if self.store.meta("estimate_s")?.is_none() {
             let mut sim = self.sim.clone();
             sim.terrain.kind = self.terrains[0]
@@ -287,6 +288,33 @@ impl<'a> Runner<'a> {
             self.terrain(&t)?;
         }
         self.write_summary(Some("done"), true)
+    }
+
+    /// Asks a worker started as every worker is which sandbox layers it got; says once what is
+    /// missing, and stops the run there if the config says to.
+    fn check_sandbox(&self) -> Result<(), SearchError> {
+        let missing = match stride_reward::probe::available_layers(&self.worker_exe) {
+            Ok(layers) => layers.missing(),
+            Err(e) => {
+                tracing::warn!("sandbox check: {e}");
+                vec!["every layer (the check itself failed)"]
+            }
+        };
+        if missing.is_empty() {
+            return Ok(());
+        }
+        tracing::warn!("worker sandbox layers missing: {}", missing.join(", "));
+        if self.cfg.sandbox.missing_layers == crate::config::MissingLayers::Refuse {
+            return Err(SearchError::Config {
+                field: "sandbox.missing_layers".into(),
+                reason: format!(
+                    "the worker sandbox lacks {} on this machine and the config says refuse",
+                    missing.join(", ")
+                ),
+            });
+        }
+        self.observer.event(&Event::SandboxLayersMissing(&missing));
+        Ok(())
     }
 
     fn stage(&self, terrain: &str, what: String) -> Result<(), SearchError> {
@@ -808,7 +836,14 @@ impl<'a> Runner<'a> {
             }
         };
         let t0 = Instant::now();
-        let result = run_training(&self.worker_exe, &job, &mut on_line).map_err(io(&out))?;
+        let result = run_training(
+            &self.worker_exe,
+            &self.checker.compiler,
+            &self.spec,
+            &job,
+            &mut on_line,
+        )
+        .map_err(io(&out))?;
         rec.train_s = Some(t0.elapsed().as_secs_f64());
         match result {
             Err(f) => {

@@ -9,9 +9,10 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
-use stride_reward::sandbox::{Limits, isolate_worker, wait_with_deadline};
-use stride_reward::{Failure, FailureClass};
+use stride_reward::sandbox::{FsPolicy, Limits, isolate_worker, real_path, wait_with_deadline};
+use stride_reward::{Compiler, Failure, FailureClass};
 use stride_rl::{TrainConfig, TrainSummary};
+use stride_robot::RobotSpec;
 use stride_sim::SimConfig;
 
 /// What a training worker is asked to do.
@@ -29,6 +30,17 @@ pub struct WorkerJob {
     pub train: TrainConfig,
     /// Output folder.
     pub out: PathBuf,
+}
+
+/// `out/job.json`, what the worker reads: the job and the reward library the orchestrator
+/// compiled (or found in its cache, verified) for it. The worker never compiles: its mount view
+/// holds neither the toolchain nor the cache, only this library, read-only.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct WorkerLaunch {
+    /// The job, its paths resolved to real ones.
+    pub job: WorkerJob,
+    /// The compiled candidate.
+    pub library: PathBuf,
 }
 
 /// `out/result.json`, written by the worker (or by the orchestrator when the worker died).
@@ -134,26 +146,54 @@ pub fn bounded_line(r: &mut impl BufRead) -> Option<String> {
 }
 
 /// Runs `job` in a worker (`worker_exe worker train --job out/job.json`), calling `on_line` with
-/// each progress line (one JSON object per training iteration). Returns how training ended; the
-/// outer error is an I/O failure of the orchestrator itself. `result.json` always exists after.
+/// each progress line (one JSON object per training iteration). The candidate is compiled here
+/// (from `compiler`'s cache when it was checked before). Returns how training ended; the outer
+/// error is an I/O failure of the orchestrator itself. `result.json` always exists after.
 pub fn run_training(
     worker_exe: &Path,
+    compiler: &Compiler,
+    spec: &RobotSpec,
     job: &WorkerJob,
     on_line: &mut dyn FnMut(&str),
 ) -> std::io::Result<Result<Trained, Failure>> {
     std::fs::create_dir_all(&job.out)?;
-    let job_path = job.out.join("job.json");
-    std::fs::write(&job_path, serde_json::to_vec_pretty(job)?)?;
     let result_path = job.out.join("result.json");
     let _ = std::fs::remove_file(&result_path);
-    let limits = train_limits(job);
+    let library = match std::fs::read_to_string(&job.source)
+        .map_err(|e| {
+            Failure::new(
+                FailureClass::Compile,
+                format!("{}: {e}", job.source.display()),
+            )
+        })
+        .and_then(|source| compiler.compile(&source, spec))
+    {
+        Ok(c) => real_path(&c.library),
+        Err(failure) => return record_failure(&result_path, failure),
+    };
+    // The worker sees only real paths (its mount view is built of them).
+    let mut job = job.clone();
+    job.out = real_path(&job.out);
+    job.source = real_path(&job.source);
+    job.robot = job.robot.as_deref().map(real_path);
+    let job_path = job.out.join("job.json");
+    let launch = WorkerLaunch {
+        job: job.clone(),
+        library: library.clone(),
+    };
+    std::fs::write(&job_path, serde_json::to_vec_pretty(&launch)?)?;
+    let limits = train_limits(&job);
     let mut cmd = Command::new(worker_exe);
     cmd.args(["worker", "train", "--job"])
         .arg(&job_path)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    isolate_worker(&mut cmd, limits.clone());
+    let fs = FsPolicy {
+        read: std::iter::once(library).chain(job.robot.clone()).collect(),
+        write: vec![job.out.clone()],
+    };
+    isolate_worker(&mut cmd, limits.clone(), worker_exe, &fs);
     let mut child = cmd.spawn()?;
     let stdout = child.stdout.take().expect("stdout is piped");
     let stderr = child.stderr.take().expect("stderr is piped");
@@ -223,10 +263,18 @@ pub fn run_training(
             }
         }
     };
+    record_failure(&result_path, failure)
+}
+
+/// Writes `failure` as the job's `result.json` and returns it.
+fn record_failure(
+    result_path: &Path,
+    failure: Failure,
+) -> std::io::Result<Result<Trained, Failure>> {
     let failed = TrainResult::Failed {
         failure: failure.clone(),
     };
-    std::fs::write(&result_path, serde_json::to_vec_pretty(&failed)?)?;
+    std::fs::write(result_path, serde_json::to_vec_pretty(&failed)?)?;
     Ok(Err(failure))
 }
 
