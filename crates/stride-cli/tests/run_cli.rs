@@ -948,3 +948,40 @@ fn without_user_namespaces_a_run_warns_or_refuses_as_configured() {
     );
     assert!(warned.join("flat/i0/s0a0/train/policy.json").exists());
 }
+
+#[test]
+fn a_reply_nested_20000_deep_fails_its_candidate_and_the_run_and_its_resume_finish() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let deep = format!(
+        "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {{\n    let _ = (p, t);\n    s.base_height * {}1.0{}\n}}",
+        "(".repeat(20_000),
+        ")".repeat(20_000)
+    );
+    let (base, _log) = server(vec![fenced(&deep)]);
+    let mut args = one_candidate(dir.path(), &run, 512, &[]);
+    args.extend(http_args(&base));
+    ok(&stride(&args));
+    let s = summary(&run);
+    let it0 = candidates(&s, 0);
+    let c = it0.iter().find(|c| c["attempt"] == 0).unwrap();
+    assert_eq!(c["failure_class"], "validate", "{c}");
+    let stored = Store::open(&run)
+        .unwrap()
+        .candidate("flat/i0/s0a0")
+        .unwrap()
+        .unwrap();
+    assert!(
+        stored.message.contains("nested deeper"),
+        "{}",
+        stored.message
+    );
+    // The stored reply is read again on resume: it must not crash the run either.
+    let resumed = stride(&[
+        "run".into(),
+        "--resume".into(),
+        run.to_str().unwrap().into(),
+        "--quiet".into(),
+    ]);
+    ok(&resumed);
+}

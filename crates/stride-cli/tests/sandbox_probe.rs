@@ -245,12 +245,18 @@ fn the_mount_view_alone_hides_everything_but_the_job() {
     assert!(!report.layers.landlock && report.layers.mount_view && report.layers.pid_namespace);
     assert_failed(&report, Some(FS_ATTEMPTS));
     // Not denied but absent: the view, not a permission check, stopped it.
+    assert_outside_read_failed_with(&report, "No such file");
+}
+
+/// The attempt to read a file outside the sandbox failed with an error containing `needle`
+/// (which layer stopped it).
+fn assert_outside_read_failed_with(report: &ProbeReport, needle: &str) {
     let read = report
         .attempts
         .iter()
         .find(|a| a.what == "read a file outside the sandbox")
         .unwrap();
-    assert!(read.detail.contains("No such file"), "{}", read.detail);
+    assert!(read.detail.contains(needle), "{}", read.detail);
 }
 
 #[test]
@@ -263,10 +269,5 @@ fn landlock_alone_fences_the_filesystem() {
     let report = probe(&s, false);
     assert!(report.layers.landlock && !report.layers.mount_view && !report.layers.pid_namespace);
     assert_failed(&report, Some(FS_ATTEMPTS));
-    let read = report
-        .attempts
-        .iter()
-        .find(|a| a.what == "read a file outside the sandbox")
-        .unwrap();
-    assert!(read.detail.contains("ermission denied"), "{}", read.detail);
+    assert_outside_read_failed_with(&report, "ermission denied");
 }

@@ -267,15 +267,7 @@ impl MountPlan {
             {
                 return fail();
             }
-            let opts = c"size=1m,mode=0755";
-            if libc::mount(
-                c"tmpfs".as_ptr(),
-                self.scratch.as_ptr(),
-                c"tmpfs".as_ptr(),
-                libc::MS_NOSUID | libc::MS_NODEV,
-                opts.as_ptr().cast(),
-            ) != 0
-            {
+            if !mount_tmpfs(&self.scratch) {
                 return fail();
             }
             if libc::mkdir(self.scratch_old.as_ptr(), 0o755) != 0 {
@@ -296,14 +288,7 @@ impl MountPlan {
                 return fail();
             }
             // The new root: its own tmpfs, so it can be pivoted into and made read-only.
-            if libc::mount(
-                c"tmpfs".as_ptr(),
-                self.newroot.as_ptr(),
-                c"tmpfs".as_ptr(),
-                libc::MS_NOSUID | libc::MS_NODEV,
-                opts.as_ptr().cast(),
-            ) != 0
-            {
+            if !mount_tmpfs(&self.newroot) {
                 return fail();
             }
             for op in &self.ops {
@@ -392,6 +377,21 @@ impl MountPlan {
             }
         }
         Ok(())
+    }
+}
+
+/// Mounts a small tmpfs (1 MiB, mode 0755, nosuid, nodev) on `target`; a raw system call, for
+/// between `fork` and `exec`.
+fn mount_tmpfs(target: &std::ffi::CStr) -> bool {
+    // SAFETY: every pointer is a NUL-terminated static or borrowed C string.
+    unsafe {
+        libc::mount(
+            c"tmpfs".as_ptr(),
+            target.as_ptr(),
+            c"tmpfs".as_ptr(),
+            libc::MS_NOSUID | libc::MS_NODEV,
+            c"size=1m,mode=0755".as_ptr().cast(),
+        ) == 0
     }
 }
 

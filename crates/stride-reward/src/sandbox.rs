@@ -1,8 +1,9 @@
-//! Process limits for untrusted work: rlimits (CPU time, address space, file size, open files) set
-//! in the child before it runs, its own process group so a wall-clock kill takes every descendant,
-//! an environment without the orchestrator's secrets, and the seal a worker puts on itself before
-//! it loads candidate code: a Landlock fence (files, signals, sockets) and seccomp filters (no exec,
-//! no new processes, sessions or namespaces, no sockets, no `io_uring`).
+//! The worker sandbox. Set up by the parent: rlimits (CPU time, address space, file size, open
+//! files), its own process group so a wall-clock kill takes every descendant, an environment
+//! without the orchestrator's secrets, and its own user, mount, PID, network and IPC namespaces
+//! with a filesystem view of only what it needs ([`crate::fsview`]). Put up by the worker itself
+//! before it loads candidate code: a Landlock fence (files, signals, sockets) and a seccomp
+//! allowlist (no exec, no new processes, sessions or namespaces, no sockets, no `io_uring`).
 
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::Path;
@@ -62,7 +63,7 @@ pub fn apply_limits(cmd: &mut Command, limits: Limits) {
 /// one process. Both lead nothing but their process group, which the wall-clock kill takes whole.
 ///
 /// On a kernel without unprivileged user namespaces the child goes on with the other layers;
-/// [`available_layers`] tells the run so, and the sandbox probe reports it.
+/// [`crate::probe::available_layers`] tells the run so, and the sandbox probe reports it.
 pub fn isolate_worker(cmd: &mut Command, limits: Limits, exe: &Path, fs: &FsPolicy) {
     let max_files = limits.max_files as i32;
     apply_limits(cmd, limits);
@@ -123,8 +124,12 @@ pub fn isolate_worker(cmd: &mut Command, limits: Limits, exe: &Path, fs: &FsPoli
 unsafe fn wait_and_exit_as(pid: libc::pid_t, max_files: i32) -> ! {
     // SAFETY: close, waitpid, signal, kill and _exit are async-signal-safe; `status` is local.
     unsafe {
-        for fd in 0..max_files.max(3) {
-            libc::close(fd);
+        // close_range (Linux 5.9) reaches descriptors above the lowered RLIMIT_NOFILE too (the
+        // exec report pipe may be one); the loop is for older kernels.
+        if libc::syscall(libc::SYS_close_range, 0u32, u32::MAX, 0u32) != 0 {
+            for fd in 0..max_files.max(3) {
+                libc::close(fd);
+            }
         }
         let mut status = 0;
         loop {
