@@ -1,5 +1,5 @@
 //! `stride bench sandbox`: what the worker sandbox costs at start-up. A worker is started the
-//! way a smoke or training worker is (`stride worker layers`: start, seal, report, exit), once
+//! way a smoke or training worker is (`stride worker layers`: plan, start, seal, report, exit), once
 //! with the process limits alone and once inside its namespaces and mount view, alternately, and
 //! the medians are compared. (Per reward call, the sandbox costs nothing: the seal is per
 //! process; the training-time checks are measured by `stride bench reward`.)
@@ -31,6 +31,8 @@ struct SandboxBench {
 
 fn start_ms(isolated: bool) -> Result<f64> {
     let exe = std::env::current_exe().context("cannot find the stride executable")?;
+    // From before the sandbox is planned (the mount plan reads the binary's headers) to exit.
+    let t0 = Instant::now();
     let mut cmd = Command::new(&exe);
     cmd.args(["worker", "layers", "--parent-user-ns", "-"])
         .stdin(Stdio::null())
@@ -41,7 +43,6 @@ fn start_ms(isolated: bool) -> Result<f64> {
     } else {
         apply_limits(&mut cmd, smoke_limits());
     }
-    let t0 = Instant::now();
     let out = cmd.output().context("cannot start a worker")?;
     let ms = t0.elapsed().as_secs_f64() * 1e3;
     if !out.status.success() {

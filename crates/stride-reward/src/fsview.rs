@@ -109,11 +109,11 @@ pub fn loaded_library_dirs() -> Vec<PathBuf> {
 /// hand: two tags of one table, not worth an ELF crate; a file that is not a 64-bit
 /// little-endian ELF (a wrapper script) has none.
 pub fn runpath_dirs(exe: &Path) -> Vec<PathBuf> {
-    let Ok(bytes) = std::fs::read(exe) else {
+    let Ok(file) = std::fs::File::open(exe) else {
         return Vec::new();
     };
     let origin = exe.parent().unwrap_or(Path::new("/"));
-    runpath(&bytes)
+    runpath(&file)
         .unwrap_or_default()
         .split(':')
         .filter(|d| !d.is_empty())
@@ -126,24 +126,41 @@ pub fn runpath_dirs(exe: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-fn runpath(b: &[u8]) -> Option<String> {
-    let u16_at = |o: usize| Some(u16::from_le_bytes(b.get(o..o + 2)?.try_into().ok()?));
-    let u32_at = |o: usize| Some(u32::from_le_bytes(b.get(o..o + 4)?.try_into().ok()?));
-    let u64_at = |o: usize| Some(u64::from_le_bytes(b.get(o..o + 8)?.try_into().ok()?));
-    // ELF magic, 64-bit, little-endian.
-    if b.get(..6)? != b"\x7fELF\x02\x01" {
+/// Reads `len` bytes at `offset` (binaries run to hundreds of MB with debug info: only the
+/// headers, the dynamic section and its string table are read).
+fn read_at(f: &std::fs::File, offset: u64, len: usize) -> Option<Vec<u8>> {
+    use std::os::unix::fs::FileExt;
+    if len > 16 << 20 {
         return None;
     }
-    let shoff = u64_at(0x28)? as usize;
-    let (shentsize, shnum) = (u16_at(0x3a)? as usize, u16_at(0x3c)? as usize);
+    let mut buf = vec![0; len];
+    f.read_exact_at(&mut buf, offset).ok()?;
+    Some(buf)
+}
+
+fn runpath(f: &std::fs::File) -> Option<String> {
+    let u16_at = |b: &[u8], o: usize| Some(u16::from_le_bytes(b.get(o..o + 2)?.try_into().ok()?));
+    let u32_at = |b: &[u8], o: usize| Some(u32::from_le_bytes(b.get(o..o + 4)?.try_into().ok()?));
+    let u64_at = |b: &[u8], o: usize| Some(u64::from_le_bytes(b.get(o..o + 8)?.try_into().ok()?));
+    let header = read_at(f, 0, 64)?;
+    // ELF magic, 64-bit, little-endian.
+    if header.get(..6)? != b"\x7fELF\x02\x01" {
+        return None;
+    }
+    let shoff = u64_at(&header, 0x28)?;
+    let (shentsize, shnum) = (
+        u16_at(&header, 0x3a)? as usize,
+        u16_at(&header, 0x3c)? as usize,
+    );
+    let table = read_at(f, shoff, shentsize.checked_mul(shnum)?)?;
     // Section header: type at +4, offset at +0x18, size at +0x20, link at +0x28.
     let section = |i: usize| {
-        let h = shoff.checked_add(i.checked_mul(shentsize)?)?;
+        let h = i.checked_mul(shentsize)?;
         Some((
-            u32_at(h + 4)?,
-            u64_at(h + 0x18)? as usize,
-            u64_at(h + 0x20)? as usize,
-            u32_at(h + 0x28)? as usize,
+            u32_at(&table, h + 4)?,
+            u64_at(&table, h + 0x18)?,
+            u64_at(&table, h + 0x20)? as usize,
+            u32_at(&table, h + 0x28)? as usize,
         ))
     };
     const SHT_DYNAMIC: u32 = 6;
@@ -153,10 +170,11 @@ fn runpath(b: &[u8]) -> Option<String> {
         .filter_map(section)
         .find(|(ty, ..)| *ty == SHT_DYNAMIC)?;
     let (_, str_off, str_size, _) = section(strtab)?;
-    let strings = b.get(str_off..str_off.checked_add(str_size)?)?;
+    let dynamic = read_at(f, dyn_off, dyn_size)?;
+    let strings = read_at(f, str_off, str_size)?;
     let mut found = None;
-    for e in (0..dyn_size / 16).map(|i| dyn_off + 16 * i) {
-        let (tag, val) = (u64_at(e)?, u64_at(e + 8)? as usize);
+    for e in (0..dyn_size / 16).map(|i| 16 * i) {
+        let (tag, val) = (u64_at(&dynamic, e)?, u64_at(&dynamic, e + 8)? as usize);
         if tag == DT_RUNPATH || (tag == DT_RPATH && found.is_none()) {
             let s = strings.get(val..)?;
             let end = s.iter().position(|&c| c == 0)?;
@@ -455,5 +473,28 @@ fn make_parents(p: &Path, made: &mut Vec<PathBuf>, ops: &mut Vec<Op>) {
             made.push(parent.clone());
             ops.push(Op::Dir(cstr(&parent)));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_runpath_of_this_binary_names_the_mujoco_folder_and_a_script_has_none() {
+        // Every binary of the workspace is linked with the rpath of .cargo/config.toml.
+        let exe = std::env::current_exe().unwrap();
+        let dirs = runpath_dirs(&exe);
+        let origin = exe.parent().unwrap().to_string_lossy().into_owned();
+        assert!(
+            dirs.iter()
+                .any(|d| d.ends_with("vendor/mujoco/lib")
+                    && d.to_string_lossy().starts_with(&origin)),
+            "{dirs:?}"
+        );
+        let script = std::env::temp_dir().join(format!("stride-fsview-{}.sh", std::process::id()));
+        std::fs::write(&script, "#!/bin/sh\n").unwrap();
+        assert!(runpath_dirs(&script).is_empty());
+        std::fs::remove_file(&script).unwrap();
     }
 }
