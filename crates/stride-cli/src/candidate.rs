@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use stride_reward::sandbox::{FsPolicy, seal};
+use stride_reward::sandbox::seal;
 use stride_reward::{
     Checker, Compiler, Failure, FailureClass, GuardedReward, LoadedReward, smoke_limits,
 };
@@ -80,10 +80,11 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
 
 /// The worker: load the library the orchestrator compiled, seal, train, write `result.json`.
 pub fn worker_train(job_path: &Path) -> Result<()> {
-    let WorkerLaunch { job, library } = serde_json::from_slice(
+    let launch: WorkerLaunch = serde_json::from_slice(
         &std::fs::read(job_path).with_context(|| format!("{}: cannot read", job_path.display()))?,
     )
     .with_context(|| format!("{}: not a worker job", job_path.display()))?;
+    let (job, library) = (&launch.job, &launch.library);
     let spec = match &job.robot {
         Some(d) => RobotSpec::load(d)?,
         None => RobotSpec::humanoid16(),
@@ -94,15 +95,9 @@ pub fn worker_train(job_path: &Path) -> Result<()> {
     };
     let mut out = Outputs::open(&job.out)?;
     // Sealed before the candidate's library is loaded: read only the library and the robot's
-    // files, write only the job folder.
-    let fs = FsPolicy {
-        read: std::iter::once(library.clone())
-            .chain(job.robot.clone())
-            .collect(),
-        write: vec![job.out.clone()],
-    };
-    seal(&fs).map_err(anyhow::Error::msg)?;
-    let reward = match LoadedReward::load(&library, &job.reward) {
+    // files, write only the job folder (the same policy the mount view was built from).
+    seal(&launch.fs_policy()).map_err(anyhow::Error::msg)?;
+    let reward = match LoadedReward::load(library, &job.reward) {
         Ok(r) => GuardedReward::new(r),
         Err(failure) => return finish(TrainResult::Failed { failure }),
     };

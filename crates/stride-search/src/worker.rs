@@ -43,6 +43,20 @@ pub struct WorkerLaunch {
     pub library: PathBuf,
 }
 
+impl WorkerLaunch {
+    /// What the worker may reach: the library and the robot folder read-only, the job folder
+    /// read-write. The orchestrator builds the worker's mount view from it, and the worker its
+    /// Landlock fence, so the two layers cannot disagree.
+    pub fn fs_policy(&self) -> FsPolicy {
+        FsPolicy {
+            read: std::iter::once(self.library.clone())
+                .chain(self.job.robot.clone())
+                .collect(),
+            write: vec![self.job.out.clone()],
+        }
+    }
+}
+
 /// `out/result.json`, written by the worker (or by the orchestrator when the worker died).
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(tag = "status", rename_all = "snake_case")]
@@ -179,7 +193,7 @@ pub fn run_training(
     let job_path = job.out.join("job.json");
     let launch = WorkerLaunch {
         job: job.clone(),
-        library: library.clone(),
+        library,
     };
     std::fs::write(&job_path, serde_json::to_vec_pretty(&launch)?)?;
     let limits = train_limits(&job);
@@ -189,11 +203,7 @@ pub fn run_training(
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
-    let fs = FsPolicy {
-        read: std::iter::once(library).chain(job.robot.clone()).collect(),
-        write: vec![job.out.clone()],
-    };
-    isolate_worker(&mut cmd, limits.clone(), worker_exe, &fs);
+    isolate_worker(&mut cmd, limits.clone(), worker_exe, &launch.fs_policy());
     let mut child = cmd.spawn()?;
     let stdout = child.stdout.take().expect("stdout is piped");
     let stderr = child.stderr.take().expect("stderr is piped");
