@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context as _, Result};
 use clap::Args;
-use stride_llm::{Context, Method, Task, Templates};
+use stride_llm::{Context, Method, Task, Templates, TrainingFacts};
 use stride_robot::RobotSpec;
 use stride_sim::SimConfig;
 
@@ -48,10 +48,19 @@ pub fn prompt(a: PromptArgs) -> Result<()> {
         Some(dir) => Templates::with_overrides(method, dir)?,
         None => Templates::builtin(method),
     };
+    let sim = SimConfig::default();
+    let ppo = stride_rl::PpoConfig::default();
     let ctx = Context {
         task: &task,
         spec: &spec,
-        control_hz: 1.0 / SimConfig::default().control_dt(),
+        control_hz: 1.0 / sim.control_dt(),
+        training: TrainingFacts {
+            env_steps: stride_search::RunConfig::default().budget.candidate_steps,
+            num_envs: ppo.num_envs,
+            rollout_steps: ppo.num_steps,
+            episode_s: sim.episode_length,
+            gait_period: sim.gait_period,
+        },
     };
     let mut messages = ctx.initial_messages(&templates);
     if let Some(f) = &a.feedback {

@@ -45,7 +45,8 @@ pub struct RunArgs {
     /// Where the kernel lacks a sandbox layer: warn and go on, or refuse to run [default: warn].
     #[arg(long, value_name = "warn|refuse")]
     missing_sandbox_layers: Option<stride_search::MissingLayers>,
-    /// LLM backend: offline, openai, anthropic, replay:DIR or manual:DIR [default: offline].
+    /// LLM backend: offline, openai, anthropic, replay:DIR (the same requests), replay-turns:DIR
+    /// (the replies recorded at the same turns, on any budget) or manual:DIR [default: offline].
     #[arg(long, value_name = "BACKEND")]
     llm: Option<String>,
     /// Model name (openai, anthropic).

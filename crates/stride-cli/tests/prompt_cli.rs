@@ -28,10 +28,20 @@ fn stride_prompt_carries_the_environment_code_and_the_robot() {
         "at least 1.5 m/s",                  // success criterion
         "positive hip pitch swings the leg", // robot notes
         "```rust",                           // code tip
+        // The training every candidate gets, from the run's defaults: 400 000 steps of 128
+        // environments × 24 steps per update.
+        "for 400000 environment steps: 131 updates, about 62 s of experience per environment",
+        "default angle + 0.25 rad × action",
+        "repeats every 0.8 s",
     ] {
         assert!(user.contains(needle), "the initial prompt lacks `{needle}`");
     }
+    // The rules that taught the robot to stand are gone, and the trap is named.
+    let system = m[0]["content"].as_str().unwrap();
+    assert!(!system.contains("within roughly ±1") && !system.contains("outweighs the penalties"));
+    assert!(system.contains("standing trap"));
     for placeholder in [
+        "{training_facts}",
         "{task_description}",
         "{state_source}",
         "{joint_table}",

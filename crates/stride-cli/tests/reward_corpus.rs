@@ -257,6 +257,7 @@ fn offline_proposer_candidates_pass_the_whole_check() {
         ],
         temperature: 1.0,
         max_tokens: 4000,
+        turn: None,
     };
     for reply in sample(&OfflineProposer::new(0), &req, 3, 3) {
         let v = c.check_reply(&reply.unwrap().text, &spec);

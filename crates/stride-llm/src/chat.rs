@@ -44,6 +44,24 @@ pub struct ChatRequest {
     pub temperature: f64,
     /// Most tokens to generate.
     pub max_tokens: u32,
+    /// Where in a search the request was made. Never sent and not part of the request's key:
+    /// the recorder keeps it beside the reply so a transcript can be replayed turn by turn.
+    #[serde(skip)]
+    pub turn: Option<Turn>,
+}
+
+/// A request's place in a search: terrain, iteration (−1 before the first), sample, repair
+/// attempt.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Turn {
+    /// Terrain searched on.
+    pub terrain: String,
+    /// Search iteration.
+    pub iteration: i64,
+    /// Sample within the iteration.
+    pub sample: u32,
+    /// Repair attempt (0 = the first reply).
+    pub attempt: u32,
 }
 
 /// Tokens used by one call.

@@ -7,7 +7,7 @@
 //! use stride_llm::{ChatBackend, ChatRequest, HttpBackend, HttpBackendConfig, Message, Role};
 //! let backend = HttpBackend::new(HttpBackendConfig::default()).unwrap();
 //! let reply = backend
-//!     .complete(&ChatRequest { messages: vec![Message::new(Role::User, "Hello")], temperature: 1.0, max_tokens: 64 })
+//!     .complete(&ChatRequest { messages: vec![Message::new(Role::User, "Hello")], temperature: 1.0, max_tokens: 64, turn: None })
 //!     .unwrap();
 //! println!("{} ({} tokens, ${:.4})", reply.text, reply.usage.output_tokens, reply.cost_usd);
 //! ```
@@ -22,11 +22,11 @@ mod prompt;
 mod replay;
 mod task;
 
-pub use chat::{ChatBackend, ChatReply, ChatRequest, Message, Role, Usage, sample};
+pub use chat::{ChatBackend, ChatReply, ChatRequest, Message, Role, Turn, Usage, sample};
 pub use error::LlmError;
 pub use http::{HttpBackend, HttpBackendConfig, Price, WireFormat};
 pub use manual::ManualBackend;
 pub use offline::{Candidate, ComponentStats, OfflineProposer, parse_feedback};
-pub use prompt::{Context, Method, Templates, state_fill_source};
-pub use replay::{Recorder, ReplayBackend, request_key};
+pub use prompt::{Context, Method, Templates, TrainingFacts, state_fill_source};
+pub use replay::{Recorder, ReplayBackend, ReplayMatch, request_key};
 pub use task::Task;

@@ -144,6 +144,45 @@ pub struct Context<'a> {
     pub spec: &'a RobotSpec,
     /// Control rate \[Hz\].
     pub control_hz: f64,
+    /// The training every candidate gets.
+    pub training: TrainingFacts,
+}
+
+/// What every candidate's training looks like: facts of the set-up a reward designer needs to
+/// size a reward (how much experience a policy gets, what an action does, the gait clock), none
+/// of them about how the result is scored.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainingFacts {
+    /// Environment steps each candidate is trained for.
+    pub env_steps: u64,
+    /// Environments stepped in parallel.
+    pub num_envs: usize,
+    /// Control steps per environment between two PPO updates.
+    pub rollout_steps: usize,
+    /// Longest training episode \[s\].
+    pub episode_s: f64,
+    /// Period of the gait clock `State::gait_phase` \[s\].
+    pub gait_period: f64,
+}
+
+impl TrainingFacts {
+    /// The facts in words, for `{training_facts}`.
+    fn text(&self, spec: &RobotSpec, control_hz: f64) -> String {
+        let per_update = (self.num_envs * self.rollout_steps).max(1) as u64;
+        let updates = self.env_steps.div_ceil(per_update);
+        let per_env_s = self.env_steps as f64 / self.num_envs.max(1) as f64 / control_hz;
+        format!(
+            "Each candidate reward trains a new policy from scratch (PPO, {} environments in parallel, {} control steps per environment between updates) for {} environment steps: {} updates, about {:.0} s of experience per environment, in training episodes of up to {} s. Nothing carries over between candidates, so the reward has to teach the task to a random policy within this budget.\nAn action sets each joint's PD target to its default angle + {} rad × action. The gait clock `s.gait_phase` repeats every {} s (`s.gait_period`); a reward that wants another stepping rate can keep its own clock from `s.episode_time`.",
+            self.num_envs,
+            self.rollout_steps,
+            self.env_steps,
+            updates,
+            per_env_s,
+            self.episode_s,
+            spec.config.action_scale,
+            self.gait_period
+        )
+    }
 }
 
 fn fill(template: &str, vars: &[(&str, &str)]) -> String {
@@ -176,6 +215,10 @@ impl Context<'_> {
             ("joint_table", self.spec.joint_table()),
             ("link_table", self.spec.link_table()),
             ("control_hz", format!("{}", self.control_hz.round())),
+            (
+                "training_facts",
+                self.training.text(self.spec, self.control_hz),
+            ),
             (
                 "state_source",
                 stride_sim::STATE_SOURCE.trim_end().to_string(),

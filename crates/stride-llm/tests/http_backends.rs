@@ -126,6 +126,7 @@ fn request() -> ChatRequest {
         ],
         temperature: 0.7,
         max_tokens: 512,
+        turn: None,
     }
 }
 

@@ -11,6 +11,7 @@ fn request(task: &str) -> ChatRequest {
         ],
         temperature: 1.0,
         max_tokens: 4000,
+        turn: None,
     }
 }
 

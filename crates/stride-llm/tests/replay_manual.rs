@@ -4,7 +4,7 @@ use std::time::Duration;
 
 use stride_llm::{
     ChatBackend, ChatReply, ChatRequest, LlmError, ManualBackend, Message, Recorder, ReplayBackend,
-    Role, Usage, sample,
+    ReplayMatch, Role, Turn, Usage, sample,
 };
 
 struct Counter(std::sync::atomic::AtomicUsize);
@@ -34,6 +34,7 @@ fn request(text: &str) -> ChatRequest {
         messages: vec![Message::new(Role::User, text)],
         temperature: 1.0,
         max_tokens: 100,
+        turn: None,
     }
 }
 
@@ -64,6 +65,74 @@ fn recorded_replies_replay_in_order_per_request() {
     assert!(ReplayBackend::new(&dir.path().join("none")).is_err());
 }
 
+fn at(text: &str, iteration: i64, sample: u32, attempt: u32) -> ChatRequest {
+    ChatRequest {
+        turn: Some(Turn {
+            terrain: "flat".into(),
+            iteration,
+            sample,
+            attempt,
+        }),
+        ..request(text)
+    }
+}
+
+#[test]
+fn a_turn_replay_answers_by_place_in_the_search_whatever_the_request_says() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = Recorder::new(Counter(Default::default()), dir.path()).unwrap();
+    let first = rec
+        .complete(&at("feedback at 500 k steps", 1, 0, 0))
+        .unwrap();
+    let second = rec
+        .complete(&at("feedback at 500 k steps", 1, 1, 0))
+        .unwrap();
+    let repair = rec.complete(&at("an error", 1, 1, 1)).unwrap();
+    let replay = ReplayBackend::with_match(dir.path(), ReplayMatch::Turn).unwrap();
+    // Other numbers in the feedback (another budget): the same turns get the same replies, and
+    // the sample index of the call does not override the turn.
+    assert_eq!(
+        replay
+            .complete_sample(&at("feedback at 6 k steps", 1, 1, 0), 0)
+            .unwrap()
+            .text,
+        second.text
+    );
+    let r = replay.complete(&at("other words", 1, 0, 0)).unwrap();
+    assert_eq!((r.text, r.usage), (first.text, first.usage));
+    assert_eq!(replay.complete(&at("", 1, 1, 1)).unwrap().text, repair.text);
+    let e = replay.complete(&at("", 2, 0, 0)).unwrap_err().to_string();
+    assert!(
+        e.contains("no recorded reply") && e.contains("iteration: 2"),
+        "{e}"
+    );
+    let e = replay
+        .complete(&request("no turn"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("turn"), "{e}");
+    // An exact replay of the same folder still wants the same request.
+    let exact = ReplayBackend::new(dir.path()).unwrap();
+    assert!(exact.complete(&at("other words", 1, 0, 0)).is_err());
+    assert_eq!(
+        exact
+            .complete(&at("feedback at 500 k steps", 1, 0, 0))
+            .unwrap()
+            .text,
+        "reply 0"
+    );
+    // A recording without its turn cannot be replayed by turn, and says which file and field.
+    Recorder::new(Counter(Default::default()), dir.path())
+        .unwrap()
+        .complete(&request("old"))
+        .unwrap();
+    let e = ReplayBackend::with_match(dir.path(), ReplayMatch::Turn)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains(".json") && e.contains("turn: missing"), "{e}");
+}
+
 #[test]
 fn manual_backend_writes_the_prompt_and_waits_for_the_reply_file() {
     let dir = tempfile::tempdir().unwrap();
@@ -76,6 +145,7 @@ fn manual_backend_writes_the_prompt_and_waits_for_the_reply_file() {
         ],
         temperature: 1.0,
         max_tokens: 10,
+        turn: None,
     };
     let (prompt, reply) = m.paths(&req, 0);
     // K samples of one request are K prompt files, each answered on its own.

@@ -8,7 +8,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use stride_llm::{
     ChatBackend, HttpBackend, HttpBackendConfig, ManualBackend, OfflineProposer, Price, Recorder,
-    ReplayBackend, WireFormat,
+    ReplayBackend, ReplayMatch, WireFormat,
 };
 
 use crate::error::SearchError;
@@ -184,6 +184,10 @@ pub struct LlmConfig {
     pub concurrency: usize,
     /// Transcript folder (`replay`) or prompt/reply folder (`manual`).
     pub dir: Option<PathBuf>,
+    /// How `replay` finds a request's reply: `exact` (the same request, a run repeated) or
+    /// `turn` (the reply recorded at the same terrain, iteration, sample and attempt, for real
+    /// replies driving a search on another budget). Default `exact`.
+    pub replay_match: ReplayMatch,
     /// Also record every reply into this folder (replayable with `backend = "replay"`).
     pub record: Option<PathBuf>,
     /// Time limit of one request, or of waiting for a manual reply \[s\]. Default 600.
@@ -203,6 +207,7 @@ impl Default for LlmConfig {
             max_tokens: 4096,
             concurrency: 4,
             dir: None,
+            replay_match: ReplayMatch::Exact,
             record: None,
             timeout_s: 600.0,
             price: Price::default(),
@@ -211,9 +216,15 @@ impl Default for LlmConfig {
 }
 
 impl LlmConfig {
-    /// Reads `--llm` forms: `offline`, `openai`, `anthropic`, `replay:DIR`, `manual:DIR`.
+    /// Reads `--llm` forms: `offline`, `openai`, `anthropic`, `replay:DIR`, `replay-turns:DIR`,
+    /// `manual:DIR`.
     pub fn set_backend(&mut self, spec: &str) {
         match spec.split_once(':') {
+            Some(("replay-turns", dir)) => {
+                self.backend = "replay".into();
+                self.replay_match = ReplayMatch::Turn;
+                self.dir = Some(PathBuf::from(dir));
+            }
             Some((b @ ("replay" | "manual"), dir)) => {
                 self.backend = b.into();
                 self.dir = Some(PathBuf::from(dir));
@@ -261,14 +272,17 @@ impl LlmConfig {
                 "claude-sonnet-4-5",
                 "ANTHROPIC_API_KEY",
             )?),
-            "replay" => Box::new(ReplayBackend::new(&dir()?).map_err(|e| err(e.to_string()))?),
+            "replay" => Box::new(
+                ReplayBackend::with_match(&dir()?, self.replay_match)
+                    .map_err(|e| err(e.to_string()))?,
+            ),
             "manual" => Box::new(
                 ManualBackend::new(&dir()?, Duration::from_secs_f64(self.timeout_s))
                     .map_err(|e| err(e.to_string()))?,
             ),
             other => {
                 return Err(err(format!(
-                    "unknown backend `{other}` (expected offline, openai, anthropic, replay:DIR or manual:DIR)"
+                    "unknown backend `{other}` (expected offline, openai, anthropic, replay:DIR, replay-turns:DIR or manual:DIR)"
                 )));
             }
         };

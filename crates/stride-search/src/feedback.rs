@@ -283,13 +283,66 @@ fn stats(v: &[f64]) -> (f64, f64, f64) {
     (max, mean, min)
 }
 
+/// Each component's mean per step over the last tenth of training and its share of the summed
+/// magnitudes, largest share first: how the reward was split once the policy had settled.
+pub fn balance(stats_: &TrainingStats) -> Vec<(&str, f64, f64)> {
+    let n = stats_.iterations.len();
+    let tail = (n / 10).max(1).min(n);
+    let means: Vec<(&str, f64)> = stats_
+        .components
+        .iter()
+        .map(|(k, v)| (k.as_str(), v[n - tail..].iter().sum::<f64>() / tail as f64))
+        .collect();
+    let total: f64 = means.iter().map(|(_, m)| m.abs()).sum();
+    let mut out: Vec<(&str, f64, f64)> = means
+        .into_iter()
+        .map(|(k, m)| (k, m, if total > 0.0 { m.abs() / total } else { 0.0 }))
+        .collect();
+    out.sort_by(|a, b| b.2.total_cmp(&a.2).then(a.0.cmp(b.0)));
+    out
+}
+
+/// What the held evaluation says the policy does, in one sentence: stands, falls before it
+/// moves, moves but falls, or moves without falling; against the task's target speed.
+pub fn reading(eval: &Evaluation, target_speed: f64, episode_s: f64) -> String {
+    let (v, falls) = (eval.mean_speed, 100.0 * eval.fall_rate);
+    let of_target = if target_speed > 0.0 {
+        format!(
+            " ({:.0} % of the {target_speed} m/s target)",
+            100.0 * v / target_speed
+        )
+    } else {
+        String::new()
+    };
+    let what = if eval.success_rate > 0.0 {
+        format!(
+            "the policy reaches the target in {:.0} % of the held episodes",
+            100.0 * eval.success_rate
+        )
+    } else if v < 0.15 * target_speed.max(0.5) && falls < 50.0 {
+        "the policy stands or shuffles in place: it survives but does not go forward".to_string()
+    } else if v < 0.15 * target_speed.max(0.5) {
+        "the policy falls before it gets going".to_string()
+    } else if falls >= 50.0 {
+        "the policy moves forward but falls in most held episodes".to_string()
+    } else {
+        "the policy moves forward and mostly stays up, below the target speed".to_string()
+    };
+    format!(
+        "reading: {what}; mean forward speed {v:.3} m/s{of_target}, falls {falls:.0} %, episodes last {:.1} s of {episode_s} s.",
+        eval.episode_length_s
+    )
+}
+
 /// The STRIDE reflection: every component's series with max/mean/min and correlation with
-/// success, the task score, success and fall rates, episode lengths, the held evaluation, and the
+/// success, the task score, success and fall rates, episode lengths, how the reward was split at
+/// the end of training, the held evaluation and its reading against the target speed, and the
 /// errors of this iteration's failed candidates.
 pub fn stride_feedback(
     stats_: &TrainingStats,
     eval: &Evaluation,
     epoch_freq: u64,
+    target: (f64, f64),
     failed: &[FailedCandidate],
 ) -> String {
     let mut t = String::new();
@@ -327,6 +380,15 @@ pub fn stride_feedback(
         "episode length (s): {}",
         list(&sampled(&stats_.episode_length, every))
     );
+    let split: Vec<String> = balance(stats_)
+        .iter()
+        .map(|(k, m, share)| format!("{k} {:.0} % ({m:.2e})", 100.0 * share))
+        .collect();
+    let _ = writeln!(
+        t,
+        "reward split over the last tenth of training (share of the summed magnitudes, mean per step): {}",
+        split.join(", ")
+    );
     let _ = writeln!(
         t,
         "Held evaluation of the final policy on {} episodes:",
@@ -336,6 +398,7 @@ pub fn stride_feedback(
     let _ = writeln!(t, "success_rate {:.4}", eval.success_rate);
     let _ = writeln!(t, "fall_rate {:.4}", eval.fall_rate);
     let _ = writeln!(t, "episode_length_s {:.3}", eval.episode_length_s);
+    let _ = writeln!(t, "{}", reading(eval, target.0, target.1));
     if !failed.is_empty() {
         let _ = writeln!(
             t,
@@ -438,7 +501,7 @@ mod tests {
             class: "compile".into(),
             message: "error[E0425]: cannot find value `x`".into(),
         }];
-        let text = stride_feedback(&s, &eval, 2, &failed);
+        let text = stride_feedback(&s, &eval, 2, (1.5, 10.0), &failed);
         let (comps, scalars) = stride_llm::parse_feedback(&text);
         assert_eq!(comps.len(), 3);
         let speed = comps.iter().find(|c| c.name == "speed").unwrap();
@@ -471,6 +534,54 @@ mod tests {
         );
         assert!(
             e.contains("task_score of the trained policy: 0.4000"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_reflection_says_how_the_reward_was_split_and_what_the_policy_does() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = TrainingStats::load(&metrics(dir.path())).unwrap();
+        // The last tenth of 5 iterations is the last one: speed 0.8, alive 1.0, noise 0.1.
+        let b = balance(&s);
+        let names: Vec<&str> = b.iter().map(|(k, _, _)| *k).collect();
+        assert_eq!(names, ["alive", "speed", "noise"]);
+        assert!((b[0].2 - 1.0 / 1.9).abs() < 1e-12 && (b[2].2 - 0.1 / 1.9).abs() < 1e-12);
+        let eval = |v: f64, success: f64, falls: f64| Evaluation {
+            episodes: 32,
+            mean_speed: v,
+            success_rate: success,
+            fall_rate: falls,
+            episode_length_s: 10.0 * (1.0 - falls),
+        };
+        for (e, what) in [
+            (eval(0.01, 0.0, 0.0), "stands or shuffles in place"),
+            (eval(0.05, 0.0, 0.9), "falls before it gets going"),
+            (eval(0.6, 0.0, 0.97), "moves forward but falls"),
+            (eval(0.9, 0.0, 0.1), "moves forward and mostly stays up"),
+            (eval(1.6, 0.25, 0.0), "reaches the target in 25 %"),
+        ] {
+            let r = reading(&e, 1.5, 10.0);
+            assert!(
+                r.starts_with("reading: the policy ") && r.contains(what),
+                "{r}"
+            );
+        }
+        let r = reading(&eval(0.6, 0.0, 0.97), 1.5, 10.0);
+        assert!(
+            r.contains("0.600 m/s (40 % of the 1.5 m/s target), falls 97 %"),
+            "{r}"
+        );
+        let text = stride_feedback(&s, &eval(0.01, 0.0, 0.0), 2, (1.5, 10.0), &[]);
+        assert!(
+            text.contains("alive 53 % (1.00e0), speed 42 % (8.00e-1), noise 5 % (1.00e-1)"),
+            "{text}"
+        );
+        assert!(text.contains("reading: the policy stands"), "{text}");
+        // Eureka's feedback stays as Eureka's is.
+        let e = eureka_feedback(&s, &eval(0.01, 0.0, 0.0), 2);
+        assert!(
+            !e.contains("reading:") && !e.contains("reward split"),
             "{e}"
         );
     }

@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use stride_llm::{
     ChatBackend, ChatReply, ChatRequest, Context, Message, Method, Role, Task, Templates,
+    TrainingFacts, Turn,
 };
 use stride_reward::{Checker, Compiler, extract_reward, smoke_limits};
 use stride_rl::{Checkpoint, EvalConfig, TrainConfig};
@@ -453,6 +454,13 @@ impl<'a> Runner<'a> {
             task: &self.task,
             spec: &self.spec,
             control_hz: 1.0 / self.sim.control_dt(),
+            training: TrainingFacts {
+                env_steps: self.cfg.budget.candidate_steps,
+                num_envs: self.train.ppo.num_envs,
+                rollout_steps: self.train.ppo.num_steps,
+                episode_s: self.sim.episode_length,
+                gait_period: self.sim.gait_period,
+            },
         }
     }
 
@@ -514,11 +522,12 @@ impl<'a> Runner<'a> {
         Ok(m)
     }
 
-    fn request(&self, messages: Vec<Message>) -> ChatRequest {
+    fn request(&self, messages: Vec<Message>, turn: Turn) -> ChatRequest {
         ChatRequest {
             messages,
             temperature: self.cfg.llm.temperature,
             max_tokens: self.cfg.llm.max_tokens,
+            turn: Some(turn),
         }
     }
 
@@ -541,7 +550,15 @@ impl<'a> Runner<'a> {
                 state: "asking",
                 detail: self.backend.label(),
             });
-            let req = self.request(messages.clone());
+            let req = self.request(
+                messages.clone(),
+                Turn {
+                    terrain: t.to_string(),
+                    iteration: it,
+                    sample: *sample,
+                    attempt,
+                },
+            );
             let key = stride_llm::request_key(&req, *sample as usize);
             match self.backend.complete_sample(&req, *sample as usize) {
                 Ok(reply) => {
@@ -1015,7 +1032,13 @@ impl<'a> Runner<'a> {
             basis.id, eval.mean_speed
         );
         text.push_str(&match self.method {
-            Method::Stride => stride_feedback(&stats, &eval, every, failed),
+            Method::Stride => stride_feedback(
+                &stats,
+                &eval,
+                every,
+                (self.task.target_speed, self.task.episode_length_s),
+                failed,
+            ),
             Method::Eureka => eureka_feedback(&stats, &eval, every),
         });
         let human = match &self.human {
