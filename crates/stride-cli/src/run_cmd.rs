@@ -32,6 +32,10 @@ pub struct RunArgs {
     /// Candidates per iteration (K) [default: 4].
     #[arg(long, value_name = "K")]
     samples: Option<u32>,
+    /// Rewards each iteration revises: 1 = the method's own selection, P > 1 = the P best so
+    /// far, one per sample in turn (a population) [default: 1].
+    #[arg(long, value_name = "P")]
+    population: Option<u32>,
     /// Final trainings (seeds) of the best reward (R) [default: 1].
     #[arg(long, value_name = "R")]
     runs: Option<u32>,
@@ -138,6 +142,7 @@ impl RunArgs {
         set!(method = self.method);
         set!(iterations = self.iterations);
         set!(samples = self.samples);
+        set!(population = self.population);
         set!(runs = self.runs);
         set!(jobs = self.jobs);
         set!(seed = self.seed);

@@ -985,3 +985,70 @@ fn a_reply_nested_20000_deep_fails_its_candidate_and_the_run_and_its_resume_fini
     ]);
     ok(&resumed);
 }
+
+#[test]
+fn a_population_spreads_the_next_iteration_over_the_best_rewards_so_far() {
+    // Offline proposer, 3 samples, population 2: after iteration 0 the two best rewards each get a
+    // reflection, and samples 0 and 2 of iteration 1 revise the best, sample 1 the second.
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = offline(
+        dir.path(),
+        &run,
+        &[
+            "--iterations",
+            "2",
+            "--samples",
+            "3",
+            "--population",
+            "2",
+            "--runs",
+            "0",
+            "--no-baselines",
+        ],
+    );
+    args.extend(["--seed".to_string(), "3".to_string()]);
+    ok(&stride(&args));
+    let s = summary(&run);
+    let mut ranked: Vec<(f64, String)> = candidates(&s, 0)
+        .iter()
+        .filter(|c| c["status"] == "trained")
+        .map(|c| {
+            (
+                c["fitness"].as_f64().unwrap(),
+                c["id"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    assert!(ranked.len() >= 2, "{s}");
+    // Best first; ties keep the earlier sample first, as the search ranks them.
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let revises = |id: &str| -> String {
+        let m = prompt(&run, id);
+        assert_eq!(
+            m.len(),
+            4,
+            "{id}: system, task, the reward revised, its reflection"
+        );
+        let reflection = m[3]["content"].as_str().unwrap();
+        let start = reflection.find("the reward below is `").unwrap() + 21;
+        reflection[start..start + reflection[start..].find('`').unwrap()].to_string()
+    };
+    assert_eq!(revises("flat/i1/s0a0"), ranked[0].1);
+    assert_eq!(revises("flat/i1/s1a0"), ranked[1].1);
+    assert_eq!(revises("flat/i1/s2a0"), ranked[0].1);
+    let second = last_message(&run, "flat/i1/s1a0");
+    assert!(
+        second.contains("number 2 of the 2 best rewards so far"),
+        "{second}"
+    );
+    assert!(run.join("flat/i0/feedback-1.md").exists());
+    // A population larger than the samples that would revise it is refused, naming the field.
+    let out = stride(&offline(
+        dir.path(),
+        &dir.path().join("bad"),
+        &["--samples", "2", "--population", "3"],
+    ));
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("population"));
+}

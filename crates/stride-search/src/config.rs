@@ -28,6 +28,11 @@ pub struct RunConfig {
     pub iterations: u32,
     /// Reward candidates sampled per iteration (K). Default 4.
     pub samples: u32,
+    /// Rewards the next iteration revises: 1 keeps each method's own selection (STRIDE the
+    /// global best, Eureka the iteration's best); P > 1 keeps the P best so far, sample s of the
+    /// next iteration revising number s mod P with its own reflection (REvolve's population, at
+    /// the same training budget). Default 1.
+    pub population: u32,
     /// Independent final trainings (seeds) of the best reward (R). Default 1.
     pub runs: u32,
     /// Candidates trained at the same time (J). Default 2.
@@ -98,6 +103,7 @@ impl Default for RunConfig {
             method: "stride".into(),
             iterations: 3,
             samples: 4,
+            population: 1,
             runs: 1,
             jobs: 2,
             seed: 0,
@@ -334,6 +340,12 @@ impl RunConfig {
         for (f, v, lo, hi) in [
             ("iterations", self.iterations as f64, 0.0, 1000.0),
             ("samples", self.samples as f64, 1.0, 256.0),
+            (
+                "population",
+                self.population as f64,
+                1.0,
+                self.samples as f64,
+            ),
             ("runs", self.runs as f64, 0.0, 100.0),
             ("jobs", self.jobs as f64, 1.0, 256.0),
             (

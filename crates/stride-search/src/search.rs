@@ -388,23 +388,35 @@ impl<'a> Runner<'a> {
             });
             done.into_iter().collect::<Result<Vec<_>, _>>()?;
         }
-        // `best` is the global best (reported, trained in the final stage); `basis` is what the
+        // `best` is the global best (reported, trained in the final stage); `bases` are what the
         // next iteration revises: the global best for STRIDE, the iteration's best for Eureka
-        // (its greedy selection).
+        // (its greedy selection), or with `population` P > 1 the P best so far, sample s revising
+        // member s mod P.
         let mut best: Option<CandidateRecord> = None;
+        let mut trained: Vec<CandidateRecord> = Vec::new();
         if let Some(p) = &self.cfg.init_reward {
             self.stage(t, "human initialisation".into())?;
             let src = std::fs::read_to_string(p).map_err(io(p))?;
             let rec = self.fixed_candidate(t, "init", &src)?;
             if rec.status == Status::Trained {
-                self.reflect(t, -1, &rec, &[])?;
-                best = Some(rec);
+                self.reflect(t, -1, 0, &rec, &[])?;
+                best = Some(rec.clone());
+                trained.push(rec);
             }
         }
-        let mut basis = best.clone();
+        let mut bases: Vec<CandidateRecord> = best.iter().cloned().collect();
         for it in 0..self.cfg.iterations as i64 {
             self.stage(t, format!("iteration {}/{}", it + 1, self.cfg.iterations))?;
-            let base = self.base_messages(t, it, basis.as_ref())?;
+            let base = bases
+                .iter()
+                .enumerate()
+                .map(|(m, b)| self.base_messages(t, it, m as u32, b))
+                .collect::<Result<Vec<_>, _>>()?;
+            let base = if base.is_empty() {
+                vec![self.context().initial_messages(&self.templates)]
+            } else {
+                base
+            };
             let records = self.iteration(t, it, &base)?;
             let iter_best = best_of(&records).cloned();
             if let Some(b) = &iter_best
@@ -412,21 +424,28 @@ impl<'a> Runner<'a> {
             {
                 best = Some(b.clone());
             }
-            basis = match self.method {
-                Method::Stride => best.clone(),
-                Method::Eureka => iter_best.or_else(|| basis.clone()),
-            };
-            if let Some(b) = &basis {
-                let failed: Vec<FailedCandidate> = records
+            trained.extend(
+                records
                     .iter()
-                    .filter(|c| matches!(c.status, Status::Rejected | Status::Failed))
-                    .map(|c| FailedCandidate {
-                        id: c.id.clone(),
-                        class: c.failure_class.clone().unwrap_or_default(),
-                        message: c.message.clone(),
-                    })
-                    .collect();
-                self.reflect(t, it, b, &failed)?;
+                    .filter(|c| c.status == Status::Trained)
+                    .cloned(),
+            );
+            bases = match (self.cfg.population, self.method) {
+                (p, _) if p > 1 => population(&trained, p as usize),
+                (_, Method::Stride) => best.iter().cloned().collect(),
+                (_, Method::Eureka) => iter_best.map_or(bases, |b| vec![b]),
+            };
+            let failed: Vec<FailedCandidate> = records
+                .iter()
+                .filter(|c| matches!(c.status, Status::Rejected | Status::Failed))
+                .map(|c| FailedCandidate {
+                    id: c.id.clone(),
+                    class: c.failure_class.clone().unwrap_or_default(),
+                    message: c.message.clone(),
+                })
+                .collect();
+            for (m, b) in bases.iter().enumerate() {
+                self.reflect(t, it, m as u32, b, &failed)?;
             }
             self.write_summary(None, false)?;
         }
@@ -464,18 +483,20 @@ impl<'a> Runner<'a> {
         }
     }
 
-    /// The conversation of iteration `it`: the initial messages, then (once something trained)
-    /// the basis reward as the assistant's answer and the reflection on it.
+    /// The conversation of iteration `it` revising population member `member`: the initial
+    /// messages, then (once the reflection is recorded) the member reward as the assistant's
+    /// answer and the reflection on it.
     fn base_messages(
         &self,
         t: &str,
         it: i64,
-        basis: Option<&CandidateRecord>,
+        member: u32,
+        basis: &CandidateRecord,
     ) -> Result<Vec<Message>, SearchError> {
         let ctx = self.context();
         let mut m = ctx.initial_messages(&self.templates);
-        let Some(b) = basis else { return Ok(m) };
-        let Some((feedback, human)) = self.store.feedback(t, it - 1)? else {
+        let b = basis;
+        let Some((feedback, human)) = self.store.feedback(t, it - 1, member)? else {
             return Ok(m);
         };
         let answer = match (
@@ -588,11 +609,12 @@ impl<'a> Runner<'a> {
     }
 
     /// One iteration: K replies, each checked and trained, failures repaired up to the cap.
+    /// Sample s continues conversation `bases[s mod len]`.
     fn iteration(
         &self,
         t: &str,
         it: i64,
-        base: &[Message],
+        bases: &[Vec<Message>],
     ) -> Result<Vec<CandidateRecord>, SearchError> {
         let mut pending: Vec<u32> = (0..self.cfg.samples).collect();
         let mut all = Vec::new();
@@ -602,7 +624,10 @@ impl<'a> Runner<'a> {
             }
             let places = pending
                 .iter()
-                .map(|&s| Ok((s, self.messages_for(t, it, s, attempt, base)?)))
+                .map(|&s| {
+                    let base = &bases[s as usize % bases.len()];
+                    Ok((s, self.messages_for(t, it, s, attempt, base)?))
+                })
                 .collect::<Result<Vec<_>, SearchError>>()?;
             let replies = self.ask(t, it, attempt, &places)?;
             let records = parallel(self.cfg.jobs as usize, &replies, |(s, r)| {
@@ -1000,15 +1025,17 @@ impl<'a> Runner<'a> {
         })
     }
 
-    /// Builds and records the reflection on `basis` after iteration `it` (with the human's words).
+    /// Builds and records the reflection on `basis`, population member `member`, after
+    /// iteration `it` (with the human's words).
     fn reflect(
         &self,
         t: &str,
         it: i64,
+        member: u32,
         basis: &CandidateRecord,
         failed: &[FailedCandidate],
     ) -> Result<(), SearchError> {
-        if self.store.feedback(t, it)?.is_some() {
+        if self.store.feedback(t, it, member)?.is_some() {
             return Ok(());
         }
         let stats = TrainingStats::load(&basis.dir.join("train").join("metrics.jsonl"))?;
@@ -1027,8 +1054,17 @@ impl<'a> Runner<'a> {
         } else {
             format!("after iteration {} of {}", it + 1, self.cfg.iterations)
         };
+        let rank = if self.cfg.population > 1 {
+            format!(
+                ", number {} of the {} best rewards so far",
+                member + 1,
+                self.cfg.population
+            )
+        } else {
+            String::new()
+        };
         let mut text = format!(
-            "Search {when} on {t} terrain; the reward below is `{}` (held fitness {:.3} m/s).\n",
+            "Search {when} on {t} terrain; the reward below is `{}` (held fitness {:.3} m/s{rank}).\n",
             basis.id, eval.mean_speed
         );
         text.push_str(&match self.method {
@@ -1061,16 +1097,36 @@ impl<'a> Runner<'a> {
         } else {
             format!("i{it}")
         };
+        let file_name = match member {
+            0 => "feedback.md".to_string(),
+            m => format!("feedback-{m}.md"),
+        };
         let mut file = text.clone();
         if let Some(h) = &human {
             file.push_str(&format!("\nHuman feedback: {h}\n"));
         }
         write(
-            &self.dir.join(t).join(name).join("feedback.md"),
+            &self.dir.join(t).join(name).join(file_name),
             file.as_bytes(),
         )?;
-        self.store.put_feedback(t, it, &text, human.as_deref())
+        self.store
+            .put_feedback(t, it, member, &text, human.as_deref())
     }
+}
+
+/// The `p` best of `trained` by held fitness (ties: the earlier), best first.
+fn population(trained: &[CandidateRecord], p: usize) -> Vec<CandidateRecord> {
+    let mut ranked: Vec<&CandidateRecord> = trained.iter().collect();
+    ranked.sort_by(|a, b| {
+        if better(a, b) {
+            std::cmp::Ordering::Less
+        } else if better(b, a) {
+            std::cmp::Ordering::Greater
+        } else {
+            std::cmp::Ordering::Equal
+        }
+    });
+    ranked.into_iter().take(p).cloned().collect()
 }
 
 fn eval_json(e: &Evaluation) -> serde_json::Value {

@@ -40,8 +40,8 @@ CREATE TABLE IF NOT EXISTS evaluations (
     PRIMARY KEY (id, terrain));
 CREATE TABLE IF NOT EXISTS training_starts (id TEXT NOT NULL, started_at REAL NOT NULL);
 CREATE TABLE IF NOT EXISTS feedback (
-    terrain TEXT NOT NULL, iteration INTEGER NOT NULL, text TEXT NOT NULL, human TEXT,
-    PRIMARY KEY (terrain, iteration));
+    terrain TEXT NOT NULL, iteration INTEGER NOT NULL, member INTEGER NOT NULL, text TEXT NOT NULL,
+    human TEXT, PRIMARY KEY (terrain, iteration, member));
 ";
 
 /// The candidate columns in the order [`row_to_candidate`] reads them.
@@ -51,7 +51,7 @@ const CANDIDATE_COLUMNS: &str = "id, terrain, iteration, sample, attempt, kind, 
 
 /// Version of [`SCHEMA`]; a store written by another version is refused with a clear error
 /// rather than misread.
-const SCHEMA_VERSION: &str = "2";
+const SCHEMA_VERSION: &str = "3";
 
 /// Where a candidate is in the pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -436,34 +436,37 @@ impl Store {
         .map(|n| n as u64)
     }
 
-    /// The reflection text of an iteration, if recorded, with its human feedback.
+    /// The reflection on population member `member` (0: the best) after an iteration, if
+    /// recorded, with its human feedback.
     pub fn feedback(
         &self,
         terrain: &str,
         iteration: i64,
+        member: u32,
     ) -> Result<Option<(String, Option<String>)>, SearchError> {
         self.with(|db| {
             db.query_row(
-                "SELECT text, human FROM feedback WHERE terrain = ?1 AND iteration = ?2",
-                params![terrain, iteration],
+                "SELECT text, human FROM feedback WHERE terrain = ?1 AND iteration = ?2 AND member = ?3",
+                params![terrain, iteration, member],
                 |r| Ok((r.get(0)?, r.get(1)?)),
             )
             .optional()
         })
     }
 
-    /// Records the reflection text of an iteration.
+    /// Records the reflection on population member `member` after an iteration.
     pub fn put_feedback(
         &self,
         terrain: &str,
         iteration: i64,
+        member: u32,
         text: &str,
         human: Option<&str>,
     ) -> Result<(), SearchError> {
         self.with(|db| {
             db.execute(
-                "INSERT OR REPLACE INTO feedback VALUES (?1, ?2, ?3, ?4)",
-                params![terrain, iteration, text, human],
+                "INSERT OR REPLACE INTO feedback VALUES (?1, ?2, ?3, ?4, ?5)",
+                params![terrain, iteration, member, text, human],
             )
             .map(|_| ())
         })
