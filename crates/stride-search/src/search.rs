@@ -495,16 +495,16 @@ impl<'a> Runner<'a> {
     ) -> Result<Vec<Message>, SearchError> {
         let ctx = self.context();
         let mut m = ctx.initial_messages(&self.templates);
-        let b = basis;
         let Some((feedback, human)) = self.store.feedback(t, it - 1, member)? else {
             return Ok(m);
         };
         let answer = match (
-            b.kind.as_str(),
-            self.store.reply(t, b.iteration, b.sample, b.attempt)?,
+            basis.kind.as_str(),
+            self.store
+                .reply(t, basis.iteration, basis.sample, basis.attempt)?,
         ) {
             ("llm", Some(r)) => r.reply.text,
-            _ => fenced(b.source.as_deref().unwrap_or("")),
+            _ => fenced(basis.source.as_deref().unwrap_or("")),
         };
         m.push(Message::new(Role::Assistant, answer));
         m.push(ctx.reflection_message(&self.templates, &feedback, human.as_deref()));
