@@ -60,10 +60,12 @@ impl Verdict {
 
 /// Default limits of the smoke worker: 20 s CPU and wall, 1 GiB address space, no file writes.
 pub fn smoke_limits() -> Limits {
+    // As for rustc: CPU seconds bound the work, the wall clock only guards against a worker
+    // that blocks, and must not fire on a busy machine.
     Limits {
         cpu_seconds: 20,
         memory_bytes: 1 << 30,
-        wall: Duration::from_secs(20),
+        wall: Duration::from_secs(120),
         max_file_bytes: 0,
         max_files: 64,
     }

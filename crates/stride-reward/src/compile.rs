@@ -102,10 +102,13 @@ impl Default for Compiler {
                 .map(PathBuf::from)
                 .unwrap_or_else(|| "rustc".into()),
             cache_dir: default_cache_dir(),
+            // The CPU seconds bound the work; the wall clock is only a guard against a stuck
+            // rustc, generous because a loaded machine (several searches at once) stretches a
+            // 5-s compile past a minute, which must not turn a good reward into a failure.
             limits: Limits {
                 cpu_seconds: 60,
                 memory_bytes: 2 << 30,
-                wall: Duration::from_secs(60),
+                wall: Duration::from_secs(600),
                 max_file_bytes: 256 << 20,
                 max_files: 256,
             },
