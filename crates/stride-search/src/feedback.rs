@@ -251,6 +251,33 @@ pub struct Evaluation {
     pub episode_length_s: f64,
 }
 
+/// A candidate of the iteration just done that trained, for the reflection: what was tried and
+/// how it did, so a search that revises the same reward again knows which directions failed.
+#[derive(Debug, Clone)]
+pub struct TriedCandidate {
+    /// Its id.
+    pub id: String,
+    /// The reward it revised, if it revised one.
+    pub revised: Option<String>,
+    /// Its held evaluation.
+    pub eval: Evaluation,
+    /// The start of its reply's analysis (the text before the code).
+    pub analysis: String,
+}
+
+/// Longest excerpt of a tried candidate's analysis in the reflection \[chars\].
+pub const TRIED_ANALYSIS_CHARS: usize = 400;
+
+/// The text of a reply before its first code fence, cut to [`TRIED_ANALYSIS_CHARS`] on one line.
+pub fn analysis_excerpt(reply: &str) -> String {
+    let before = reply.split("```").next().unwrap_or("");
+    let flat: String = before.split_whitespace().collect::<Vec<_>>().join(" ");
+    match flat.char_indices().nth(TRIED_ANALYSIS_CHARS) {
+        Some((i, _)) => format!("{}…", &flat[..i]),
+        None => flat,
+    }
+}
+
 /// A candidate that failed, for the reflection.
 #[derive(Debug, Clone)]
 pub struct FailedCandidate {
@@ -343,6 +370,7 @@ pub fn stride_feedback(
     eval: &Evaluation,
     epoch_freq: u64,
     target: (f64, f64),
+    tried: &[TriedCandidate],
     failed: &[FailedCandidate],
 ) -> String {
     let mut t = String::new();
@@ -399,6 +427,27 @@ pub fn stride_feedback(
     let _ = writeln!(t, "fall_rate {:.4}", eval.fall_rate);
     let _ = writeln!(t, "episode_length_s {:.3}", eval.episode_length_s);
     let _ = writeln!(t, "{}", reading(eval, target.0, target.1));
+    if !tried.is_empty() {
+        let _ = writeln!(
+            t,
+            "Candidates of this iteration that trained (what was tried, and how it did on the held episodes):"
+        );
+        for c in tried {
+            let revised = c
+                .revised
+                .as_ref()
+                .map_or(String::new(), |r| format!(", a revision of {r}"));
+            let _ = writeln!(
+                t,
+                "- {}{revised}: mean speed {:.3} m/s, falls {:.0} %, success {:.0} %. Its analysis: {}",
+                c.id,
+                c.eval.mean_speed,
+                100.0 * c.eval.fall_rate,
+                100.0 * c.eval.success_rate,
+                c.analysis
+            );
+        }
+    }
     if !failed.is_empty() {
         let _ = writeln!(
             t,
@@ -501,7 +550,7 @@ mod tests {
             class: "compile".into(),
             message: "error[E0425]: cannot find value `x`".into(),
         }];
-        let text = stride_feedback(&s, &eval, 2, (1.5, 10.0), &failed);
+        let text = stride_feedback(&s, &eval, 2, (1.5, 10.0), &[], &failed);
         let (comps, scalars) = stride_llm::parse_feedback(&text);
         assert_eq!(comps.len(), 3);
         let speed = comps.iter().find(|c| c.name == "speed").unwrap();
@@ -572,7 +621,21 @@ mod tests {
             r.contains("0.600 m/s (40 % of the 1.5 m/s target), falls 97 %"),
             "{r}"
         );
-        let text = stride_feedback(&s, &eval(0.01, 0.0, 0.0), 2, (1.5, 10.0), &[]);
+        let tried = [TriedCandidate {
+            id: "flat/i1/s0a0".into(),
+            revised: Some("flat/i0/s2a0".into()),
+            eval: eval(0.684, 0.0, 0.03),
+            analysis: analysis_excerpt(
+                "The robot   stands.\nI double the speed term.\n\n```rust\nfn compute_reward() {}\n```",
+            ),
+        }];
+        let text = stride_feedback(&s, &eval(0.01, 0.0, 0.0), 2, (1.5, 10.0), &tried, &[]);
+        assert!(
+            text.contains("- flat/i1/s0a0, a revision of flat/i0/s2a0: mean speed 0.684 m/s, falls 3 %, success 0 %. Its analysis: The robot stands. I double the speed term.\n"),
+            "{text}"
+        );
+        let long = analysis_excerpt(&"é".repeat(1000));
+        assert_eq!(long.chars().count(), TRIED_ANALYSIS_CHARS + 1);
         assert!(
             text.contains("alive 53 % (1.00e0), speed 42 % (8.00e-1), noise 5 % (1.00e-1)"),
             "{text}"

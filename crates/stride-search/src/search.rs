@@ -20,7 +20,8 @@ use crate::config::RunConfig;
 use crate::error::{SearchError, io};
 use crate::events::{Event, SearchObserver};
 use crate::feedback::{
-    Evaluation, FailedCandidate, TrainingStats, eureka_feedback, stride_feedback,
+    Evaluation, FailedCandidate, TrainingStats, TriedCandidate, analysis_excerpt, eureka_feedback,
+    stride_feedback,
 };
 use crate::store::{CandidateRecord, Status, Store};
 use crate::summary::{Summary, SummaryHead, best_of, better};
@@ -399,7 +400,7 @@ impl<'a> Runner<'a> {
             let src = std::fs::read_to_string(p).map_err(io(p))?;
             let rec = self.fixed_candidate(t, "init", &src)?;
             if rec.status == Status::Trained {
-                self.reflect(t, -1, 0, &rec, &[])?;
+                self.reflect(t, -1, 0, &rec, &[], &[])?;
                 best = Some(rec.clone());
                 trained.push(rec);
             }
@@ -418,6 +419,7 @@ impl<'a> Runner<'a> {
                 base
             };
             let records = self.iteration(t, it, &base)?;
+            let tried = self.tried(&records, &bases)?;
             let iter_best = best_of(&records).cloned();
             if let Some(b) = &iter_best
                 && best.as_ref().is_none_or(|g| better(b, g))
@@ -445,7 +447,7 @@ impl<'a> Runner<'a> {
                 })
                 .collect();
             for (m, b) in bases.iter().enumerate() {
-                self.reflect(t, it, m as u32, b, &failed)?;
+                self.reflect(t, it, m as u32, b, &tried, &failed)?;
             }
             self.write_summary(None, false)?;
         }
@@ -1025,14 +1027,45 @@ impl<'a> Runner<'a> {
         })
     }
 
+    /// What the trained candidates of an iteration tried: each one's held result, the reward it
+    /// revised (`bases[sample mod len]`, the bases the iteration started from) and the start of
+    /// its reply's analysis.
+    fn tried(
+        &self,
+        records: &[CandidateRecord],
+        bases: &[CandidateRecord],
+    ) -> Result<Vec<TriedCandidate>, SearchError> {
+        let mut out = Vec::new();
+        for c in records.iter().filter(|c| c.status == Status::Trained) {
+            let reply = self
+                .store
+                .reply(&c.terrain, c.iteration, c.sample, c.attempt)?;
+            out.push(TriedCandidate {
+                id: c.id.clone(),
+                revised: (!bases.is_empty())
+                    .then(|| bases[c.sample as usize % bases.len()].id.clone()),
+                eval: Evaluation {
+                    episodes: self.cfg.budget.eval_episodes,
+                    mean_speed: c.fitness.unwrap_or(0.0),
+                    success_rate: c.success_rate.unwrap_or(0.0),
+                    fall_rate: c.fall_rate.unwrap_or(0.0),
+                    episode_length_s: c.episode_length_s.unwrap_or(0.0),
+                },
+                analysis: reply.map_or(String::new(), |r| analysis_excerpt(&r.reply.text)),
+            });
+        }
+        Ok(out)
+    }
+
     /// Builds and records the reflection on `basis`, population member `member`, after
-    /// iteration `it` (with the human's words).
+    /// iteration `it` (with the human's words); STRIDE's also lists what the iteration `tried`.
     fn reflect(
         &self,
         t: &str,
         it: i64,
         member: u32,
         basis: &CandidateRecord,
+        tried: &[TriedCandidate],
         failed: &[FailedCandidate],
     ) -> Result<(), SearchError> {
         if self.store.feedback(t, it, member)?.is_some() {
@@ -1073,6 +1106,7 @@ impl<'a> Runner<'a> {
                 &eval,
                 every,
                 (self.task.target_speed, self.task.episode_length_s),
+                tried,
                 failed,
             ),
             Method::Eureka => eureka_feedback(&stats, &eval, every),
