@@ -22,10 +22,13 @@ use crate::terms::Terms;
 
 /// One call running longer than this is a hang.
 pub const HANG_LIMIT: Duration = Duration::from_secs(3);
-/// Mean time per call over one watchdog window beyond which the reward is too slow \[µs\]:
-/// 50 × the slowest honest reward measured, and already as much as a simulator step.
+/// Time per call beyond which a call is slow \[µs\]: 50 × the slowest honest reward measured,
+/// and already as much as a simulator step. A reward is too slow when most calls of a watchdog
+/// window are slow: the typical call, not the mean, because on a loaded machine a thread
+/// descheduled inside one call adds milliseconds to that call alone (a mean over the window
+/// failed good rewards that way, with ten searches sharing two cores).
 pub const SLOW_LIMIT_US: f64 = 100.0;
-/// Calls a window needs before its mean is judged.
+/// Calls a window needs before it is judged.
 const MIN_WINDOW_CALLS: u64 = 200;
 /// How often the watchdog looks.
 const TICK: Duration = Duration::from_millis(50);
@@ -34,6 +37,12 @@ const WINDOW: Duration = Duration::from_secs(1);
 /// Threads with a slot of their own; more share slots (the hang check may then miss one).
 const SLOTS: usize = 64;
 
+/// Whether a window of `calls` calls, `slow` of them over [`SLOW_LIMIT_US`], shows a reward
+/// too slow to train: enough calls to judge, and most of them slow.
+fn too_slow(calls: u64, slow: u64) -> bool {
+    calls >= MIN_WINDOW_CALLS && 2 * slow > calls
+}
+
 /// What the watchdog and the calls share.
 struct Watch {
     epoch: Instant,
@@ -41,6 +50,7 @@ struct Watch {
     started: [AtomicU64; SLOTS],
     busy_ns: [AtomicU64; SLOTS],
     calls: [AtomicU64; SLOTS],
+    slow_calls: [AtomicU64; SLOTS],
     fault: OnceLock<Failure>,
     done: AtomicBool,
 }
@@ -88,6 +98,7 @@ impl GuardedReward {
                 started: std::array::from_fn(|_| AtomicU64::new(0)),
                 busy_ns: std::array::from_fn(|_| AtomicU64::new(0)),
                 calls: std::array::from_fn(|_| AtomicU64::new(0)),
+                slow_calls: std::array::from_fn(|_| AtomicU64::new(0)),
                 fault: OnceLock::new(),
                 done: AtomicBool::new(false),
             }),
@@ -101,7 +112,7 @@ impl GuardedReward {
     pub fn watch(&self, on_fault: impl FnOnce(Failure) + Send + 'static) {
         let w = Arc::clone(&self.watch);
         std::thread::spawn(move || {
-            let mut window = (Instant::now(), 0u64, 0u64);
+            let mut window = (Instant::now(), 0u64, 0u64, 0u64);
             while !w.done.load(Relaxed) {
                 std::thread::sleep(TICK);
                 if let Some(f) = w.fault.get() {
@@ -123,19 +134,20 @@ impl GuardedReward {
                     ));
                 }
                 if window.0.elapsed() >= WINDOW {
-                    let busy: u64 = w.busy_ns.iter().map(|b| b.load(Relaxed)).sum();
-                    let calls: u64 = w.calls.iter().map(|c| c.load(Relaxed)).sum();
-                    let (db, dc) = (busy - window.1, calls - window.2);
-                    let mean_us = db as f64 * 1e-3 / dc.max(1) as f64;
-                    if dc >= MIN_WINDOW_CALLS && mean_us > SLOW_LIMIT_US {
+                    let sum = |a: &[AtomicU64; SLOTS]| a.iter().map(|b| b.load(Relaxed)).sum();
+                    let (busy, calls, slow): (u64, u64, u64) =
+                        (sum(&w.busy_ns), sum(&w.calls), sum(&w.slow_calls));
+                    let (db, dc, ds) = (busy - window.1, calls - window.2, slow - window.3);
+                    if too_slow(dc, ds) {
+                        let mean_us = db as f64 * 1e-3 / dc as f64;
                         return on_fault(Failure::new(
                             FailureClass::TrainRewardSlow,
                             format!(
-                                "the reward took {mean_us:.0} µs per call on average over {dc} calls in training (limit {SLOW_LIMIT_US:.0} µs; a reward should cost about a microsecond): remove loops and repeated work"
+                                "{ds} of {dc} calls of the reward in training took over {SLOW_LIMIT_US:.0} µs each ({mean_us:.0} µs per call on average; a reward should cost about a microsecond): remove loops and repeated work"
                             ),
                         ));
                     }
-                    window = (Instant::now(), busy, calls);
+                    window = (Instant::now(), busy, calls, slow);
                 }
             }
         });
@@ -165,6 +177,9 @@ impl Reward for GuardedReward {
         w.started[i].store(0, Relaxed);
         w.busy_ns[i].fetch_add(t1 - t0, Relaxed);
         w.calls[i].fetch_add(1, Relaxed);
+        if t1 - t0 > (SLOW_LIMIT_US * 1e3) as u64 {
+            w.slow_calls[i].fetch_add(1, Relaxed);
+        }
         let Ok(total) = r else {
             w.fault(
                 FailureClass::TrainPanic,
@@ -194,5 +209,23 @@ impl Reward for GuardedReward {
             );
         }
         total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_descheduled_call_does_not_make_a_fast_reward_slow() {
+        // 300 calls of 1 µs in a window, one of them stretched to 200 ms by the scheduler: the
+        // mean is 668 µs, over the limit, but only one call is slow.
+        let mean_us = (299.0 * 1.0 + 200_000.0) / 300.0;
+        assert!(mean_us > SLOW_LIMIT_US);
+        assert!(!too_slow(300, 1));
+        // A reward slow on most calls is caught; too few calls are not judged.
+        assert!(too_slow(300, 151));
+        assert!(!too_slow(300, 150));
+        assert!(!too_slow(MIN_WINDOW_CALLS - 1, MIN_WINDOW_CALLS - 1));
     }
 }
