@@ -39,7 +39,11 @@ fn before_training(fate: &str) -> &str {
     }
 }
 
-fn replay(name: &str, method: &str) -> (serde_json::Value, PathBuf, tempfile::TempDir) {
+fn replay(
+    name: &str,
+    method: &str,
+    extra: &[&str],
+) -> (serde_json::Value, PathBuf, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let train = tiny_train_config(dir.path());
@@ -47,7 +51,7 @@ fn replay(name: &str, method: &str) -> (serde_json::Value, PathBuf, tempfile::Te
         "replay-turns:{}",
         fixture(name).join("transcript").display()
     );
-    let o = stride(&[
+    let mut args = vec![
         "run",
         "--method",
         method,
@@ -70,18 +74,24 @@ fn replay(name: &str, method: &str) -> (serde_json::Value, PathBuf, tempfile::Te
         out.to_str().unwrap(),
         "--quiet",
         "--json",
-    ]);
+    ];
+    args.extend(extra);
+    let o = stride(&args);
     assert_success(&o);
     (serde_json::from_slice(&o.stdout).unwrap(), out, dir)
 }
 
 /// Replays `name` and checks it against its real run; returns the replay's run folder (alive as
 /// long as the returned temporary folder).
-fn check_against_the_real_run(name: &str, method: &str) -> (PathBuf, tempfile::TempDir) {
+fn check_against_the_real_run(
+    name: &str,
+    method: &str,
+    extra: &[&str],
+) -> (PathBuf, tempfile::TempDir) {
     let real: serde_json::Value =
         serde_json::from_slice(&std::fs::read(fixture(name).join("summary.json")).unwrap())
             .unwrap();
-    let (got, out, dir) = replay(name, method);
+    let (got, out, dir) = replay(name, method, extra);
     assert!(got["finished"].as_bool().unwrap(), "{got}");
     let (want, have) = (fates(&real), fates(&got));
     assert!(want.len() >= 9, "{name}: the real run has its 9 candidates");
@@ -106,8 +116,18 @@ fn check_against_the_real_run(name: &str, method: &str) -> (PathBuf, tempfile::T
 
 #[test]
 fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
-    for name in ["stride-s0", "stride-s1"] {
-        let (out, _dir) = check_against_the_real_run(name, "stride");
+    // `stride-s*`: the STRIDE runs; `tried-s*`: the same runs continued from iteration 1 with the
+    // list of what an iteration tried in the reflection; `pop-s*`: continued from iteration 0
+    // with a population of 2.
+    for (name, extra) in [
+        ("stride-s0", &[][..]),
+        ("stride-s1", &[]),
+        ("tried-s0", &[]),
+        ("tried-s1", &[]),
+        ("pop-s0", &["--population", "2"]),
+        ("pop-s1", &["--population", "2"]),
+    ] {
+        let (out, _dir) = check_against_the_real_run(name, "stride", extra);
         // The context states the replay's own budget, not the recorded one, and the reflection
         // reads the held policy against the target.
         let prompt = std::fs::read_to_string(out.join("flat/i1/s0a0/prompt.json")).unwrap();
@@ -126,7 +146,7 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
 #[test]
 fn eureka_real_replies_replay_with_their_repairs_on_any_budget() {
     for name in ["eureka-s0", "eureka-s1"] {
-        let (out, _dir) = check_against_the_real_run(name, "eureka");
+        let (out, _dir) = check_against_the_real_run(name, "eureka", &[]);
         let prompt = std::fs::read_to_string(out.join("flat/i1/s0a0/prompt.json")).unwrap();
         assert!(
             prompt.contains("task_score (forward progress: mean forward speed, m/s)"),
