@@ -118,7 +118,7 @@ fn check_against_the_real_run(
 fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
     // `stride-s*`: the STRIDE runs; `tried-s*`: the same runs continued from iteration 1 with the
     // list of what an iteration tried in the reflection; `pop-s*`: continued from iteration 0
-    // with a population of 2.
+    // with a population of 2; `ship-s*`: fresh runs of this version with a population of 2.
     for (name, extra) in [
         ("stride-s0", &[][..]),
         ("stride-s1", &[]),
@@ -126,6 +126,8 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("tried-s1", &[]),
         ("pop-s0", &["--population", "2"]),
         ("pop-s1", &["--population", "2"]),
+        ("ship-s0", &["--population", "2"]),
+        ("ship-s1", &["--population", "2"]),
     ] {
         let (out, _dir) = check_against_the_real_run(name, "stride", extra);
         // The context states the replay's own budget, not the recorded one, and the reflection
