@@ -161,10 +161,8 @@ impl ChatBackend for ReplayBackend {
     }
 
     fn complete_sample(&self, request: &ChatRequest, index: usize) -> Result<ChatReply, LlmError> {
-        if self.by_turn.is_some() {
-            return self.complete(request);
-        }
-        if index == 0 {
+        // A turn says its sample; an exact replay serves sample 0 in arrival order.
+        if self.by_turn.is_some() || index == 0 {
             return self.complete(request);
         }
         self.read(request, index)

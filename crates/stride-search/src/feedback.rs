@@ -314,7 +314,10 @@ fn stats(v: &[f64]) -> (f64, f64, f64) {
 /// magnitudes, largest share first: how the reward was split once the policy had settled.
 pub fn balance(stats_: &TrainingStats) -> Vec<(&str, f64, f64)> {
     let n = stats_.iterations.len();
-    let tail = (n / 10).max(1).min(n);
+    if n == 0 {
+        return Vec::new();
+    }
+    let tail = (n / 10).max(1);
     let means: Vec<(&str, f64)> = stats_
         .components
         .iter()
