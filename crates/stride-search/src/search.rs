@@ -1027,6 +1027,17 @@ impl<'a> Runner<'a> {
         })
     }
 
+    /// A trained candidate's held evaluation, as its record keeps it.
+    fn held(&self, c: &CandidateRecord) -> Evaluation {
+        Evaluation {
+            episodes: self.cfg.budget.eval_episodes,
+            mean_speed: c.fitness.unwrap_or(0.0),
+            success_rate: c.success_rate.unwrap_or(0.0),
+            fall_rate: c.fall_rate.unwrap_or(0.0),
+            episode_length_s: c.episode_length_s.unwrap_or(0.0),
+        }
+    }
+
     /// What the trained candidates of an iteration tried: each one's held result, the reward it
     /// revised (`bases[sample mod len]`, the bases the iteration started from) and the start of
     /// its reply's analysis.
@@ -1044,13 +1055,7 @@ impl<'a> Runner<'a> {
                 id: c.id.clone(),
                 revised: (!bases.is_empty())
                     .then(|| bases[c.sample as usize % bases.len()].id.clone()),
-                eval: Evaluation {
-                    episodes: self.cfg.budget.eval_episodes,
-                    mean_speed: c.fitness.unwrap_or(0.0),
-                    success_rate: c.success_rate.unwrap_or(0.0),
-                    fall_rate: c.fall_rate.unwrap_or(0.0),
-                    episode_length_s: c.episode_length_s.unwrap_or(0.0),
-                },
+                eval: self.held(c),
                 analysis: reply.map_or(String::new(), |r| analysis_excerpt(&r.reply.text)),
             });
         }
@@ -1072,13 +1077,7 @@ impl<'a> Runner<'a> {
             return Ok(());
         }
         let stats = TrainingStats::load(&basis.dir.join("train").join("metrics.jsonl"))?;
-        let eval = Evaluation {
-            episodes: self.cfg.budget.eval_episodes,
-            mean_speed: basis.fitness.unwrap_or(0.0),
-            success_rate: basis.success_rate.unwrap_or(0.0),
-            fall_rate: basis.fall_rate.unwrap_or(0.0),
-            episode_length_s: basis.episode_length_s.unwrap_or(0.0),
-        };
+        let eval = self.held(basis);
         let every = self.cfg.budget.epoch_freq;
         // Where the search stands: the LLM learns how much budget is left, and two iterations
         // that reflect on the same reward still ask different questions.
