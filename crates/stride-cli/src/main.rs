@@ -5,6 +5,7 @@ mod candidate;
 mod code_bench;
 mod env_cmd;
 mod prompt_cmd;
+mod render_cmd;
 mod reward_bench;
 mod reward_cmd;
 mod run_cmd;
@@ -37,6 +38,8 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Evaluate a trained policy: speed, success, falls.
     Eval(train_cmd::EvalArgs),
+    /// Draw a trained policy with MuJoCo's renderer (headless): a video or a pose strip.
+    Render(render_cmd::RenderArgs),
     /// Print the exact messages sent to the LLM for a task.
     Prompt(prompt_cmd::PromptArgs),
     /// Check LLM-written reward code without training.
@@ -83,6 +86,7 @@ fn main() -> ExitCode {
         Command::Env { command } => env_cmd::run(command),
         Command::Train(a) => train_cmd::train(a),
         Command::Eval(a) => train_cmd::eval(a),
+        Command::Render(a) => render_cmd::render(a),
         Command::Bench {
             command: BenchCommand::Update(a),
         } => train_cmd::bench_update(a),

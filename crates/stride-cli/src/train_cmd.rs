@@ -103,7 +103,7 @@ fn read_toml<T: serde::de::DeserializeOwned + Default>(path: Option<&PathBuf>) -
     toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
-fn robot(dir: Option<&PathBuf>) -> Result<RobotSpec> {
+pub(crate) fn robot(dir: Option<&PathBuf>) -> Result<RobotSpec> {
     Ok(match dir {
         Some(d) => RobotSpec::load(d)?,
         None => RobotSpec::humanoid16(),

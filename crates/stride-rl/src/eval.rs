@@ -7,10 +7,10 @@ use serde::Serialize;
 use stride_robot::RobotSpec;
 use stride_sim::{EpisodeSummary, Recording, SimConfig, SimModel, TerrainKind, VecEnv};
 
+use crate::actor::Actor;
 use crate::checkpoint::Checkpoint;
 use crate::error::RlError;
 use crate::fitness::FitnessStats;
-use crate::policy::{CpuPolicy, PolicyNet};
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -48,22 +48,20 @@ pub struct EvalResult {
     pub recording: Option<Recording>,
 }
 
-/// Evaluates the checkpoint `ckpt` of a policy for the robot `spec`.
-pub fn evaluate(
+/// The simulation a checkpoint's policy acts in: its own settings on `terrain`, with episodes of
+/// `episode_length` seconds and, if given, a fixed forward `command` \[m/s\]; checked against the
+/// policy's input and output sizes.
+pub fn policy_model(
     ckpt: &Checkpoint,
     spec: RobotSpec,
-    cfg: &EvalConfig,
-) -> Result<EvalResult, RlError> {
-    if cfg.episodes == 0 {
-        return Err(RlError::Config {
-            field: "episodes".into(),
-            reason: "must be at least 1".into(),
-        });
-    }
+    terrain: TerrainKind,
+    episode_length: f64,
+    command: Option<f64>,
+) -> Result<Arc<SimModel>, RlError> {
     let mut sim: SimConfig = ckpt.sim.clone();
-    sim.terrain.kind = cfg.terrain;
-    sim.episode_length = cfg.episode_length;
-    if let Some(v) = cfg.command {
+    sim.terrain.kind = terrain;
+    sim.episode_length = episode_length;
+    if let Some(v) = command {
         sim.command.lin_vel_x = [v, v];
     }
     let model: Arc<SimModel> = SimModel::new(spec, sim)?;
@@ -81,6 +79,22 @@ pub fn evaluate(
             ),
         });
     }
+    Ok(model)
+}
+
+/// Evaluates the checkpoint `ckpt` of a policy for the robot `spec`.
+pub fn evaluate(
+    ckpt: &Checkpoint,
+    spec: RobotSpec,
+    cfg: &EvalConfig,
+) -> Result<EvalResult, RlError> {
+    if cfg.episodes == 0 {
+        return Err(RlError::Config {
+            field: "episodes".into(),
+            reason: "must be at least 1".into(),
+        });
+    }
+    let model = policy_model(ckpt, spec, cfg.terrain, cfg.episode_length, cfg.command)?;
     let mut venv = VecEnv::new(model.clone(), cfg.episodes, cfg.threads, cfg.seed)?;
     venv.envs_mut()
         .iter_mut()
@@ -89,18 +103,13 @@ pub fn evaluate(
     if cfg.record {
         venv.envs_mut()[0].start_recording();
     }
-    let mut net = CpuPolicy::new(ckpt.shape.clone(), ckpt.params.clone(), 1);
-    let (n, no, na) = (cfg.episodes, model.num_observations(), model.num_actions());
-    let (mut obs, mut mean, mut value) =
-        (vec![0.0f32; n * no], vec![0.0f32; n * na], vec![0.0f32; n]);
+    let mut actor = Actor::new(ckpt);
+    let (n, na) = (cfg.episodes, model.num_actions());
+    let mut mean = vec![0.0f32; n * na];
     let mut done: Vec<Option<EpisodeSummary>> = vec![None; n];
     let mut recording = None;
     while done.iter().any(Option::is_none) {
-        obs.copy_from_slice(venv.observations());
-        ckpt.normalizer.normalize(&mut obs);
-        net.act(&obs, n, &mut mean, &mut value);
-        let clip = ckpt.train.ppo.clip_actions;
-        mean.iter_mut().for_each(|a| *a = a.clamp(-clip, clip));
+        actor.act(venv.observations(), n, &mut mean);
         venv.step(&mean)?;
         let finished = venv.finished().to_vec();
         for (i, f) in finished.iter().enumerate() {

@@ -25,6 +25,7 @@
 #![warn(missing_docs)]
 
 pub mod activation;
+mod actor;
 mod adam;
 pub mod bench;
 mod checkpoint;
@@ -41,12 +42,13 @@ mod policy;
 mod ppo;
 mod train;
 
+pub use actor::Actor;
 pub use adam::{Adam, clip_grad_norm};
 pub use checkpoint::{Checkpoint, POLICY_FILE};
 pub use config::{LrSchedule, PpoConfig, TrainConfig};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use error::RlError;
-pub use eval::{EvalConfig, EvalResult, evaluate};
+pub use eval::{EvalConfig, EvalResult, evaluate, policy_model};
 pub use gae::compute_gae;
 pub use normalizer::Normalizer;
 pub use policy::{ActorCritic, CpuPolicy, PolicyNet};

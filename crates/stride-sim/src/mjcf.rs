@@ -21,6 +21,9 @@ use crate::terrain::{Terrain, TerrainKind};
 
 /// Name of the ground geom in the generated model.
 pub const GROUND_GEOM: &str = "ground";
+/// Colour of every robot geom (RGBA), distinct from the ground and the sky so rendered frames can
+/// tell robot pixels apart.
+const ROBOT_RGBA: &str = "0.9 0.45 0.1 1";
 /// Name of the free joint of the base.
 pub const ROOT_JOINT: &str = "root";
 
@@ -39,12 +42,35 @@ pub fn build_mjcf(spec: &RobotSpec, terrain: &Terrain, sim: &SimConfig) -> Strin
         sim.physics_dt, sim.solver_iterations
     );
     let _ = writeln!(x, "  <size memory=\"4M\"/>");
+    // Visual settings only (no effect on physics): an offscreen buffer large enough for HD video,
+    // a checkered ground so motion shows under a tracking camera, and a robot colour that stands
+    // out from ground and sky.
+    let _ = writeln!(
+        x,
+        "  <visual><global offwidth=\"1920\" offheight=\"1080\"/><headlight ambient=\"0.4 0.4 0.4\" diffuse=\"0.6 0.6 0.6\"/></visual>"
+    );
     let _ = writeln!(
         x,
         "  <default><geom contype=\"2\" conaffinity=\"1\" condim=\"3\" friction=\"{} 0.005 0.0001\"/></default>",
         sim.friction
     );
+    let _ = writeln!(
+        x,
+        "  <default><default class=\"robot\"><geom rgba=\"{ROBOT_RGBA}\"/></default></default>"
+    );
     let _ = writeln!(x, "  <asset>");
+    let _ = writeln!(
+        x,
+        "    <texture name=\"sky\" type=\"skybox\" builtin=\"gradient\" rgb1=\"0.55 0.7 0.9\" rgb2=\"0.9 0.95 1\" width=\"256\" height=\"256\"/>"
+    );
+    let _ = writeln!(
+        x,
+        "    <texture name=\"checker\" type=\"2d\" builtin=\"checker\" rgb1=\"0.25 0.3 0.35\" rgb2=\"0.45 0.5 0.55\" width=\"256\" height=\"256\"/>"
+    );
+    let _ = writeln!(
+        x,
+        "    <material name=\"ground\" texture=\"checker\" texrepeat=\"1 1\" texuniform=\"true\"/>"
+    );
     if terrain.config.kind != TerrainKind::Flat {
         let (lo, hi) = terrain.height_bounds();
         let span = (hi - lo).max(1e-3);
@@ -94,14 +120,14 @@ pub fn build_mjcf(spec: &RobotSpec, terrain: &Terrain, sim: &SimConfig) -> Strin
         TerrainKind::Flat => {
             let _ = writeln!(
                 x,
-                "    <geom name=\"{GROUND_GEOM}\" type=\"plane\" size=\"0 0 1\" contype=\"1\" conaffinity=\"2\"/>"
+                "    <geom name=\"{GROUND_GEOM}\" type=\"plane\" size=\"0 0 1\" material=\"ground\" contype=\"1\" conaffinity=\"2\"/>"
             );
         }
         _ => {
             let (lo, _) = terrain.height_bounds();
             let _ = writeln!(
                 x,
-                "    <geom name=\"{GROUND_GEOM}\" type=\"hfield\" hfield=\"terrain\" pos=\"0 0 {lo}\" contype=\"1\" conaffinity=\"2\"/>"
+                "    <geom name=\"{GROUND_GEOM}\" type=\"hfield\" hfield=\"terrain\" pos=\"0 0 {lo}\" material=\"ground\" contype=\"1\" conaffinity=\"2\"/>"
             );
         }
     }
@@ -143,9 +169,14 @@ fn write_body(
         return;
     };
     let pose = joint.map(|j| j.origin).unwrap_or_default();
+    let class = if joint.is_none() {
+        " childclass=\"robot\""
+    } else {
+        ""
+    };
     let _ = writeln!(
         x,
-        "{pad}<body name=\"{}\" {}>",
+        "{pad}<body name=\"{}\" {}{class}>",
         esc(&link.name),
         pose_attrs(&pose)
     );
