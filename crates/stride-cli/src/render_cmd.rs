@@ -51,6 +51,9 @@ pub struct RenderArgs {
     /// Seed of the initial state.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Print what the clip showed as JSON (frames, fps, falls, the base position of every frame).
+    #[arg(long)]
+    json: bool,
 }
 
 pub fn render(a: RenderArgs) -> Result<()> {
@@ -92,6 +95,10 @@ pub fn render(a: RenderArgs) -> Result<()> {
     };
     let t0 = Instant::now();
     let stats = render_media(&ckpt, spec, &cfg, &a.snapshots, &out)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&stats)?);
+        return Ok(());
+    }
     let wrote: Vec<String> = [&out.video, &out.poses]
         .into_iter()
         .flatten()

@@ -49,7 +49,7 @@ pub struct Snapshot {
 }
 
 /// What a clip showed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ClipStats {
     /// Frames drawn.
     pub frames: usize,
