@@ -4,6 +4,7 @@
 mod candidate;
 mod code_bench;
 mod env_cmd;
+mod export_cmd;
 mod prompt_cmd;
 mod reward_bench;
 mod reward_cmd;
@@ -37,6 +38,11 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Evaluate a trained policy: speed, success, falls.
     Eval(train_cmd::EvalArgs),
+    /// Export a trained policy for deployment.
+    Export {
+        #[command(subcommand)]
+        command: export_cmd::ExportCommand,
+    },
     /// Print the exact messages sent to the LLM for a task.
     Prompt(prompt_cmd::PromptArgs),
     /// Check LLM-written reward code without training.
@@ -83,6 +89,7 @@ fn main() -> ExitCode {
         Command::Env { command } => env_cmd::run(command),
         Command::Train(a) => train_cmd::train(a),
         Command::Eval(a) => train_cmd::eval(a),
+        Command::Export { command } => export_cmd::run(command),
         Command::Bench {
             command: BenchCommand::Update(a),
         } => train_cmd::bench_update(a),

@@ -31,4 +31,12 @@ pub enum RlError {
         /// What went wrong.
         reason: String,
     },
+    /// An exported model could not be written.
+    #[error("{path}: {reason}")]
+    Export {
+        /// The output file.
+        path: std::path::PathBuf,
+        /// What went wrong.
+        reason: String,
+    },
 }

@@ -7,10 +7,10 @@ use serde::Serialize;
 use stride_robot::RobotSpec;
 use stride_sim::{EpisodeSummary, Recording, SimConfig, SimModel, TerrainKind, VecEnv};
 
+use crate::act::DeterministicPolicy;
 use crate::checkpoint::Checkpoint;
 use crate::error::RlError;
 use crate::fitness::FitnessStats;
-use crate::policy::{CpuPolicy, PolicyNet};
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -89,19 +89,13 @@ pub fn evaluate(
     if cfg.record {
         venv.envs_mut()[0].start_recording();
     }
-    let mut net = CpuPolicy::new(ckpt.shape.clone(), ckpt.params.clone(), 1);
-    let (n, no, na) = (cfg.episodes, model.num_observations(), model.num_actions());
-    let (mut obs, mut mean, mut value) =
-        (vec![0.0f32; n * no], vec![0.0f32; n * na], vec![0.0f32; n]);
+    let mut policy = DeterministicPolicy::new(ckpt);
+    let n = cfg.episodes;
     let mut done: Vec<Option<EpisodeSummary>> = vec![None; n];
     let mut recording = None;
     while done.iter().any(Option::is_none) {
-        obs.copy_from_slice(venv.observations());
-        ckpt.normalizer.normalize(&mut obs);
-        net.act(&obs, n, &mut mean, &mut value);
-        let clip = ckpt.train.ppo.clip_actions;
-        mean.iter_mut().for_each(|a| *a = a.clamp(-clip, clip));
-        venv.step(&mean)?;
+        let actions = policy.act(venv.observations(), n);
+        venv.step(actions)?;
         let finished = venv.finished().to_vec();
         for (i, f) in finished.iter().enumerate() {
             if let (Some(ep), None) = (f, &done[i]) {

@@ -24,6 +24,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod act;
 pub mod activation;
 mod adam;
 pub mod bench;
@@ -37,10 +38,12 @@ mod gae;
 pub mod loss;
 pub mod mlp;
 mod normalizer;
+mod onnx;
 mod policy;
 mod ppo;
 mod train;
 
+pub use act::DeterministicPolicy;
 pub use adam::{Adam, clip_grad_norm};
 pub use checkpoint::{Checkpoint, POLICY_FILE};
 pub use config::{LrSchedule, PpoConfig, TrainConfig};
@@ -49,6 +52,9 @@ pub use error::RlError;
 pub use eval::{EvalConfig, EvalResult, evaluate};
 pub use gae::compute_gae;
 pub use normalizer::Normalizer;
+pub use onnx::{
+    ONNX_INPUT, ONNX_IR_VERSION, ONNX_OPSET, ONNX_OUTPUT, export_onnx, onnx_metadata, onnx_model,
+};
 pub use policy::{ActorCritic, CpuPolicy, PolicyNet};
 pub use ppo::{Ppo, RolloutBuffer, UpdateStats};
 pub use train::{IterationMetrics, TrainObserver, TrainSetup, TrainSummary, train};

@@ -14,6 +14,10 @@
 //! | 9+3n..12+3n | command (vx, vy, yaw rate) | 2, 2, 0.25 |
 //! | 12+3n..14+3n | gait clock sin(2π·phase), cos(2π·phase) | 1 |
 
+use std::ops::Range;
+
+use serde::Serialize;
+
 use crate::state::State;
 
 /// Angular velocity scale.
@@ -26,6 +30,45 @@ pub const JOINT_VEL_SCALE: f64 = 0.05;
 /// Observation size for `n` joints.
 pub fn observation_size(n: usize) -> usize {
     14 + 3 * n
+}
+
+/// One named block of the observation vector, for whoever feeds a deployed policy.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObsBlock {
+    /// Block name (see the table in this module's docs).
+    pub name: &'static str,
+    /// Indices of the block in the observation vector.
+    #[serde(flatten)]
+    pub range: Range<usize>,
+    /// Factor each entry is multiplied by, one per entry.
+    pub scale: Vec<f64>,
+}
+
+/// The blocks of the observation for `n` joints, in order, tiling `0..observation_size(n)`: the
+/// table in this module's docs, as data (checked against [`write_observation`] by the tests).
+pub fn observation_layout(n: usize) -> Vec<ObsBlock> {
+    let blocks: [(&'static str, Vec<f64>); 8] = [
+        ("projected_gravity", vec![1.0; 3]),
+        ("base_ang_vel", vec![ANG_VEL_SCALE; 3]),
+        ("base_lin_vel", vec![LIN_VEL_SCALE; 3]),
+        ("joint_pos_minus_default", vec![1.0; n]),
+        ("joint_vel", vec![JOINT_VEL_SCALE; n]),
+        ("last_action", vec![1.0; n]),
+        (
+            "command_vx_vy_yaw_rate",
+            vec![LIN_VEL_SCALE, LIN_VEL_SCALE, ANG_VEL_SCALE],
+        ),
+        ("gait_clock_sin_cos", vec![1.0; 2]),
+    ];
+    let mut start = 0;
+    blocks
+        .into_iter()
+        .map(|(name, scale)| {
+            let range = start..start + scale.len();
+            start = range.end;
+            ObsBlock { name, range, scale }
+        })
+        .collect()
 }
 
 /// Writes the observation of `s` into `out` (length [`observation_size`]).
@@ -49,4 +92,56 @@ pub fn write_observation(s: &State, out: &mut [f32]) {
     let phase = std::f64::consts::TAU * s.gait_phase;
     put(phase.sin());
     put(phase.cos());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout_matches_the_written_observation() {
+        let n = 5;
+        let mut s = State::ZERO;
+        s.num_joints = n as u32;
+        s.projected_gravity = [0.1, -0.2, -0.9];
+        s.base_ang_vel = [1.0, 2.0, 3.0];
+        s.base_lin_vel = [-1.0, 0.5, 0.25];
+        for i in 0..n {
+            s.joint_pos[i] = 0.3 * i as f64;
+            s.default_joint_pos[i] = 0.1;
+            s.joint_vel[i] = 2.0 - i as f64;
+            s.action[i] = -0.5 * i as f64;
+        }
+        s.command = [1.5, -0.5, 0.7];
+        s.gait_phase = 0.125;
+        let mut out = vec![0.0f32; observation_size(n)];
+        write_observation(&s, &mut out);
+        let layout = observation_layout(n);
+        assert_eq!(layout.last().unwrap().range.end, out.len());
+        let sin_cos = [
+            (0.25 * std::f64::consts::PI).sin(),
+            (0.25 * std::f64::consts::PI).cos(),
+        ];
+        let raw: Vec<Vec<f64>> = vec![
+            s.projected_gravity.to_vec(),
+            s.base_ang_vel.to_vec(),
+            s.base_lin_vel.to_vec(),
+            (0..n).map(|i| s.joint_pos[i] - 0.1).collect(),
+            s.joint_vel[..n].to_vec(),
+            s.action[..n].to_vec(),
+            s.command.to_vec(),
+            sin_cos.to_vec(),
+        ];
+        for (b, raw) in layout.iter().zip(raw) {
+            let want: Vec<f32> = raw
+                .iter()
+                .zip(&b.scale)
+                .map(|(x, k)| (x * k) as f32)
+                .collect();
+            assert_eq!(&out[b.range.clone()], &want[..], "block {}", b.name);
+        }
+        let json = serde_json::to_value(&layout[1]).unwrap();
+        assert_eq!(json["start"], 3);
+        assert_eq!(json["end"], 6);
+    }
 }
