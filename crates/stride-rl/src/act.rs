@@ -25,6 +25,9 @@ impl<'a> DeterministicPolicy<'a> {
     }
 
     /// Actions `[batch × num_actions]` for raw observations `[batch × num_obs]`.
+    ///
+    /// # Panics
+    /// If `obs` holds fewer than `batch` rows.
     pub fn act(&mut self, obs: &[f32], batch: usize) -> &[f32] {
         let c = self.ckpt;
         self.obs.clear();

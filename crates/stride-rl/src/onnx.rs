@@ -29,7 +29,7 @@ pub const ONNX_OUTPUT: &str = "actions";
 
 /// Encodes the actor of `ckpt`, trained on the robot `spec`, as an ONNX model.
 pub fn onnx_model(ckpt: &Checkpoint, spec: &RobotSpec) -> Result<Vec<u8>, RlError> {
-    check_robot(ckpt, spec)?;
+    check(ckpt, spec)?;
     let metadata = onnx_metadata(ckpt, spec)?;
     let graph = actor_graph(ckpt);
     let doc = "stride policy. actions = clip(actor(clip((obs - mean) / sqrt(var + 1e-8), \
@@ -64,7 +64,7 @@ pub fn export_onnx(ckpt: &Checkpoint, spec: &RobotSpec, out: &Path) -> Result<us
     Ok(bytes.len())
 }
 
-fn check_robot(ckpt: &Checkpoint, spec: &RobotSpec) -> Result<(), RlError> {
+fn check(ckpt: &Checkpoint, spec: &RobotSpec) -> Result<(), RlError> {
     let n = spec.robot.num_dofs();
     if ckpt.shape.num_actions() != n || ckpt.shape.num_obs() != observation_size(n) {
         return Err(RlError::Config {
@@ -77,6 +77,18 @@ fn check_robot(ckpt: &Checkpoint, spec: &RobotSpec) -> Result<(), RlError> {
                 observation_size(n),
             ),
         });
+    }
+    // A hand-edited policy.json could hold a bound the graph's Clip would take with min > max.
+    for (field, v) in [
+        ("normalizer.clip", ckpt.normalizer.clip),
+        ("train.ppo.clip_actions", ckpt.train.ppo.clip_actions),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(RlError::Config {
+                field: field.into(),
+                reason: format!("{v} must be a positive number"),
+            });
+        }
     }
     Ok(())
 }
