@@ -4,6 +4,7 @@
 mod candidate;
 mod code_bench;
 mod env_cmd;
+mod export_cmd;
 mod prompt_cmd;
 mod render_cmd;
 mod reward_bench;
@@ -40,6 +41,11 @@ enum Command {
     Eval(train_cmd::EvalArgs),
     /// Draw a trained policy with MuJoCo's renderer (headless): a video or a pose strip.
     Render(render_cmd::RenderArgs),
+    /// Export a trained policy for deployment.
+    Export {
+        #[command(subcommand)]
+        command: export_cmd::ExportCommand,
+    },
     /// Print the exact messages sent to the LLM for a task.
     Prompt(prompt_cmd::PromptArgs),
     /// Check LLM-written reward code without training.
@@ -87,6 +93,7 @@ fn main() -> ExitCode {
         Command::Train(a) => train_cmd::train(a),
         Command::Eval(a) => train_cmd::eval(a),
         Command::Render(a) => render_cmd::render(a),
+        Command::Export { command } => export_cmd::run(command),
         Command::Bench {
             command: BenchCommand::Update(a),
         } => train_cmd::bench_update(a),

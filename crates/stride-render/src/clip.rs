@@ -1,6 +1,6 @@
 //! A clip: a saved policy run deterministically on one terrain, drawn every few control steps.
 
-use stride_rl::{Actor, Checkpoint, policy_model};
+use stride_rl::{Checkpoint, DeterministicPolicy, policy_model};
 use stride_robot::RobotSpec;
 use stride_sim::{Env, TerrainKind};
 
@@ -111,11 +111,8 @@ pub fn render_clip(
         },
     };
     let mut scene = Scene::new(&model, cfg.width, cfg.height, view)?;
-    let mut actor = Actor::new(ckpt);
-    let (mut obs, mut action) = (
-        vec![0.0f32; model.num_observations()],
-        vec![0.0f32; model.num_actions()],
-    );
+    let mut policy = DeterministicPolicy::new(ckpt);
+    let mut obs = vec![0.0f32; model.num_observations()];
     let mut stats = ClipStats {
         frames: 0,
         fps: clip_fps(ckpt, cfg),
@@ -141,8 +138,7 @@ pub fn render_clip(
             }
         }
         env.observe(&mut obs);
-        actor.act(&obs, 1, &mut action);
-        let outcome = env.step(&action);
+        let outcome = env.step(policy.act(&obs, 1));
         if outcome.done() {
             stats.falls += u32::from(outcome.terminated);
             env.reset();

@@ -7,7 +7,7 @@ use serde::Serialize;
 use stride_robot::RobotSpec;
 use stride_sim::{EpisodeSummary, Recording, SimConfig, SimModel, TerrainKind, VecEnv};
 
-use crate::actor::Actor;
+use crate::act::DeterministicPolicy;
 use crate::checkpoint::Checkpoint;
 use crate::error::RlError;
 use crate::fitness::FitnessStats;
@@ -103,14 +103,13 @@ pub fn evaluate(
     if cfg.record {
         venv.envs_mut()[0].start_recording();
     }
-    let mut actor = Actor::new(ckpt);
-    let (n, na) = (cfg.episodes, model.num_actions());
-    let mut mean = vec![0.0f32; n * na];
+    let mut policy = DeterministicPolicy::new(ckpt);
+    let n = cfg.episodes;
     let mut done: Vec<Option<EpisodeSummary>> = vec![None; n];
     let mut recording = None;
     while done.iter().any(Option::is_none) {
-        actor.act(venv.observations(), n, &mut mean);
-        venv.step(&mean)?;
+        let actions = policy.act(venv.observations(), n);
+        venv.step(actions)?;
         let finished = venv.finished().to_vec();
         for (i, f) in finished.iter().enumerate() {
             if let (Some(ep), None) = (f, &done[i]) {
