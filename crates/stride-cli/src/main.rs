@@ -9,6 +9,7 @@ mod reward_bench;
 mod reward_cmd;
 mod run_cmd;
 mod sandbox_bench;
+mod search_board;
 mod train_cmd;
 
 use std::process::ExitCode;

@@ -2,13 +2,15 @@
 
 use std::collections::HashMap;
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use stride_search::{Event, RunConfig, SearchObserver, Summary};
+
+use crate::search_board::SearchBoard;
 
 /// `stride run`
 #[derive(Debug, Args)]
@@ -192,8 +194,10 @@ impl RunArgs {
     }
 }
 
-/// The live view: a header line (stage, best so far) and one line per candidate in flight.
+/// The live view: a header line (stage, best so far) and one line per candidate in flight; and
+/// the TensorBoard events of the search.
 struct View {
+    board: SearchBoard,
     multi: MultiProgress,
     header: ProgressBar,
     bars: Mutex<HashMap<String, ProgressBar>>,
@@ -202,7 +206,7 @@ struct View {
 }
 
 impl View {
-    fn new(quiet: bool) -> View {
+    fn new(quiet: bool, run_dir: &Path) -> View {
         let tty = std::io::stderr().is_terminal() && !quiet;
         let multi = MultiProgress::new();
         if !tty {
@@ -214,6 +218,7 @@ impl View {
         );
         header.enable_steady_tick(std::time::Duration::from_millis(200));
         View {
+            board: SearchBoard::new(run_dir),
             multi,
             header,
             bars: Mutex::new(HashMap::new()),
@@ -283,6 +288,11 @@ impl SearchObserver for View {
                 b.set_position((fraction * 1000.0) as u64);
                 b.set_message(format!("training | speed {speed:.2} m/s"));
             }
+            Event::Iteration(r) => {
+                if let Err(e) = self.board.write(r) {
+                    self.say(format!("WARNING: TensorBoard events not written: {e}"));
+                }
+            }
             Event::Summary(s) => {
                 let best = s
                     .iterations
@@ -323,14 +333,19 @@ fn default_dir(c: &RunConfig) -> PathBuf {
 
 pub fn run(a: RunArgs) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the stride executable for workers")?;
-    let view = View::new(a.quiet);
-    let summary: Summary = match &a.resume {
-        Some(dir) => stride_search::resume(dir, &exe, &view)?,
+    let (view, summary): (View, Summary) = match &a.resume {
+        Some(dir) => {
+            let view = View::new(a.quiet, dir);
+            let summary = stride_search::resume(dir, &exe, &view)?;
+            (view, summary)
+        }
         None => {
             let cfg = a.config()?;
             let dir = a.out.clone().unwrap_or_else(|| default_dir(&cfg));
+            let view = View::new(a.quiet, &dir);
             view.say(format!("run directory: {}", dir.display()));
-            stride_search::run(cfg, &dir, &exe, &view)?
+            let summary = stride_search::run(cfg, &dir, &exe, &view)?;
+            (view, summary)
         }
     };
     view.header.finish_and_clear();

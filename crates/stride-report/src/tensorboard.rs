@@ -1,10 +1,13 @@
-//! A TensorBoard event-file writer for scalars.
+//! A TensorBoard event-file writer for scalars and text.
 //!
 //! Hand-written because the crate that exists (`tensorboard-rs`) is unmaintained with a security
-//! advisory, and scalars need very little: TFRecord framing (length, masked CRC-32C of the length,
-//! payload, masked CRC-32C of the payload) around `Event` protobufs with `wall_time` (field 1,
-//! double), `step` (2, int64) and either `file_version` (3, string) or `summary` (5) holding
-//! `Summary.Value { tag (1, string), simple_value (2, float) }`.
+//! advisory, and these events need very little: TFRecord framing (length, masked CRC-32C of the
+//! length, payload, masked CRC-32C of the payload) around `Event` protobufs with `wall_time`
+//! (field 1, double), `step` (2, int64) and one of `file_version` (3, string), `summary` (5) or
+//! `session_log` (7). A summary holds `Summary.Value`s: `tag` (1, string) with either
+//! `simple_value` (2, float) for a scalar, or for text (TensorBoard's text plugin) a `tensor`
+//! (8, `TensorProto { dtype (1) = DT_STRING (7), tensor_shape (2) = scalar, string_val (8) }`)
+//! and `metadata` (9, `SummaryMetadata { plugin_data (1): PluginData { plugin_name (1) = "text" } }`).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -50,18 +53,31 @@ impl EventWriter {
         &self.path
     }
 
-    /// Adds scalar `value` under `tag` at `step`.
+    /// Adds scalar `value` under `tag` at `step` (TensorBoard keeps it as an `f32`).
     pub fn scalar(&mut self, tag: &str, step: i64, value: f64) -> Result<(), ReportError> {
-        let mut val = Vec::new();
-        put_bytes(&mut val, 1, tag.as_bytes());
-        put_key(&mut val, 2, 5);
-        val.extend_from_slice(&(value as f32).to_le_bytes());
+        self.summary(step, &scalar_value(tag, value))
+    }
+
+    /// Adds `text` under `tag` at `step`; TensorBoard's text dashboard renders it as Markdown.
+    pub fn text(&mut self, tag: &str, step: i64, text: &str) -> Result<(), ReportError> {
+        self.summary(step, &text_value(tag, text))
+    }
+
+    /// Marks a restart at `step`: a TensorBoard that has already loaded earlier files of this
+    /// run drops their events at `step` and after, so events written again are not shown twice.
+    pub fn session_start(&mut self, step: i64) -> Result<(), ReportError> {
+        let mut log = Vec::new();
+        put_key(&mut log, 1, 0);
+        put_varint(&mut log, SESSION_START);
+        let mut ev = event_head(step);
+        put_bytes(&mut ev, 7, &log);
+        self.record(&ev)
+    }
+
+    fn summary(&mut self, step: i64, value: &[u8]) -> Result<(), ReportError> {
         let mut summary = Vec::new();
-        put_bytes(&mut summary, 1, &val);
-        let mut ev = Vec::new();
-        put_double(&mut ev, 1, wall_time());
-        put_key(&mut ev, 2, 0);
-        put_varint(&mut ev, step as u64);
+        put_bytes(&mut summary, 1, value);
+        let mut ev = event_head(step);
         put_bytes(&mut ev, 5, &summary);
         self.record(&ev)
     }
@@ -82,6 +98,48 @@ impl EventWriter {
             .write_all(&frame)
             .map_err(|e| ReportError::io(&self.path, e))
     }
+}
+
+/// `SessionLog.SessionStatus.START`.
+const SESSION_START: u64 = 1;
+
+/// `DataType.DT_STRING`.
+const DT_STRING: u64 = 7;
+
+/// An `Event` with its wall time and `step`, before its payload.
+fn event_head(step: i64) -> Vec<u8> {
+    let mut ev = Vec::new();
+    put_double(&mut ev, 1, wall_time());
+    put_key(&mut ev, 2, 0);
+    put_varint(&mut ev, step as u64);
+    ev
+}
+
+/// `Summary.Value` of a scalar.
+fn scalar_value(tag: &str, value: f64) -> Vec<u8> {
+    let mut val = Vec::new();
+    put_bytes(&mut val, 1, tag.as_bytes());
+    put_key(&mut val, 2, 5);
+    val.extend_from_slice(&(value as f32).to_le_bytes());
+    val
+}
+
+/// `Summary.Value` of a text: a scalar string tensor tagged for the text plugin.
+fn text_value(tag: &str, text: &str) -> Vec<u8> {
+    let mut tensor = Vec::new();
+    put_key(&mut tensor, 1, 0);
+    put_varint(&mut tensor, DT_STRING);
+    put_bytes(&mut tensor, 2, &[]);
+    put_bytes(&mut tensor, 8, text.as_bytes());
+    let mut plugin = Vec::new();
+    put_bytes(&mut plugin, 1, b"text");
+    let mut meta = Vec::new();
+    put_bytes(&mut meta, 1, &plugin);
+    let mut val = Vec::new();
+    put_bytes(&mut val, 1, tag.as_bytes());
+    put_bytes(&mut val, 8, &tensor);
+    put_bytes(&mut val, 9, &meta);
+    val
 }
 
 fn wall_time() -> f64 {
@@ -157,5 +215,46 @@ mod tests {
         assert!(ev.windows(2).any(|x| x == [0x10, 7]));
         assert!(ev.windows(12).any(|x| x == b"reward/total"));
         assert!(ev.windows(4).any(|x| x == 1.5f32.to_le_bytes()));
+    }
+
+    #[test]
+    fn text_is_a_string_tensor_for_the_text_plugin() {
+        // Written out by hand from tensorboard/compat/proto/{summary,tensor,types}.proto.
+        #[rustfmt::skip]
+        let want: &[u8] = &[
+            0x0a, 1, b't',                                // tag = "t"
+            0x42, 8,                                      // tensor (8) {
+                0x08, 7,                                  //   dtype = DT_STRING
+                0x12, 0,                                  //   tensor_shape = [] (a scalar)
+                0x42, 2, b'h', b'i',                      //   string_val = "hi" }
+            0x4a, 8,                                      // metadata (9) {
+                0x0a, 6, 0x0a, 4, b't', b'e', b'x', b't', //   plugin_data { plugin_name = "text" } }
+        ];
+        assert_eq!(text_value("t", "hi"), want);
+        // A text longer than 127 bytes needs a two-byte length.
+        let long = "x".repeat(300);
+        let v = text_value("t", &long);
+        let at = v.windows(3).position(|w| w == [0x42, 0xac, 0x02]).unwrap();
+        assert_eq!(&v[at + 3..at + 303], long.as_bytes());
+    }
+
+    #[test]
+    fn a_session_start_and_a_text_are_framed_events_at_their_step() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = EventWriter::create(dir.path()).unwrap();
+        w.session_start(0).unwrap();
+        w.text("code/s0", 300, "fn f() {}").unwrap();
+        w.flush().unwrap();
+        let f = frames(&std::fs::read(w.path()).unwrap());
+        assert_eq!(f.len(), 3);
+        // wall_time (9 bytes), step 0, session_log (7) { status = START }.
+        assert_eq!(f[1][0], 0x09);
+        assert_eq!(&f[1][9..], [0x10, 0, 0x3a, 2, 0x08, 1]);
+        // step 300 = varint ac 02, then summary (5) { value (1) { the text value } }.
+        let value = text_value("code/s0", "fn f() {}");
+        let mut want = vec![0x10, 0xac, 0x02, 0x2a, value.len() as u8 + 2, 0x0a];
+        want.push(value.len() as u8);
+        want.extend_from_slice(&value);
+        assert_eq!(&f[2][9..], want);
     }
 }

@@ -413,8 +413,10 @@ fn mount_tmpfs(target: &std::ffi::CStr) -> bool {
     }
 }
 
-/// Adds `p` to the binds, or, where `p` is a symbolic link, the link and its target (followed a
-/// few levels, as the loader would).
+/// Adds `p` to the binds; where a component of `p` is a symbolic link, the link and the path
+/// through its target instead (followed a few levels, as the loader would). Every component is
+/// looked at, not only the last: a loader path through a linked folder (a checkout whose
+/// `vendor/` links to a shared one) needs that link in the view.
 fn resolve(
     p: &Path,
     writable: bool,
@@ -422,36 +424,45 @@ fn resolve(
     links: &mut Vec<(PathBuf, PathBuf)>,
     depth: u32,
 ) {
+    use std::path::Component;
     if depth > 8 {
         return;
     }
-    // The parent's real path, so every directory the view creates is a real one.
-    let Some(real) = p
-        .parent()
-        .and_then(|d| d.canonicalize().ok())
-        .and_then(|d| p.file_name().map(|n| d.join(n)))
-    else {
-        return;
-    };
-    let Ok(meta) = real.symlink_metadata() else {
-        return;
-    };
-    if !meta.file_type().is_symlink() {
-        binds.push((real, writable));
-        return;
+    let comps: Vec<Component> = p.components().collect();
+    // Holds no symbolic link, so `..` on it is the kernel's `..`.
+    let mut real = PathBuf::from("/");
+    for (i, c) in comps.iter().enumerate() {
+        let name = match c {
+            Component::Normal(n) => n,
+            Component::ParentDir => {
+                real.pop();
+                continue;
+            }
+            _ => continue,
+        };
+        let next = real.join(name);
+        let Ok(meta) = next.symlink_metadata() else {
+            return;
+        };
+        if meta.file_type().is_symlink() {
+            let Ok(target) = std::fs::read_link(&next) else {
+                return;
+            };
+            let abs = if target.is_absolute() {
+                target.clone()
+            } else {
+                real.join(&target)
+            };
+            if !links.iter().any(|(l, _)| *l == next) {
+                links.push((next, target));
+            }
+            let rest: PathBuf = comps[i + 1..].iter().collect();
+            resolve(&abs.join(rest), writable, binds, links, depth + 1);
+            return;
+        }
+        real = next;
     }
-    let Ok(target) = std::fs::read_link(&real) else {
-        return;
-    };
-    let abs = if target.is_absolute() {
-        target.clone()
-    } else {
-        real.parent().unwrap_or(Path::new("/")).join(&target)
-    };
-    if !links.iter().any(|(l, _)| *l == real) {
-        links.push((real, target));
-    }
-    resolve(&abs, writable, binds, links, depth + 1);
+    binds.push((real, writable));
 }
 
 /// `p` under the new root (`/newroot/...`, as seen between the two pivots).
@@ -496,5 +507,32 @@ mod tests {
         std::fs::write(&script, "#!/bin/sh\n").unwrap();
         assert!(runpath_dirs(&script).is_empty());
         std::fs::remove_file(&script).unwrap();
+    }
+
+    #[test]
+    fn a_link_anywhere_on_a_path_is_kept_as_a_link_to_its_real_folder() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().canonicalize().unwrap();
+        std::fs::create_dir_all(root.join("shared/vendor/lib")).unwrap();
+        std::fs::create_dir_all(root.join("wt/target/debug")).unwrap();
+        std::os::unix::fs::symlink(root.join("shared/vendor"), root.join("wt/vendor")).unwrap();
+        std::os::unix::fs::symlink("lib", root.join("shared/vendor/lib2")).unwrap();
+        let (mut binds, mut links) = (Vec::new(), Vec::new());
+        // As a binary's `$ORIGIN/../../vendor/lib` RUNPATH spells it.
+        let via = root.join("wt/target/debug/../../vendor/lib");
+        resolve(&via, false, &mut binds, &mut links, 0);
+        resolve(&root.join("wt/vendor/lib2"), true, &mut binds, &mut links, 0);
+        let lib = root.join("shared/vendor/lib");
+        assert_eq!(binds, [(lib.clone(), false), (lib, true)]);
+        assert_eq!(
+            links,
+            [
+                (root.join("wt/vendor"), root.join("shared/vendor")),
+                (root.join("shared/vendor/lib2"), PathBuf::from("lib")),
+            ]
+        );
+        let (mut binds, mut links) = (Vec::new(), Vec::new());
+        resolve(&root.join("wt/missing"), false, &mut binds, &mut links, 0);
+        assert!(binds.is_empty() && links.is_empty());
     }
 }

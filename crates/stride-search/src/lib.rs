@@ -25,7 +25,7 @@ pub mod worker;
 pub use config::{BudgetConfig, LlmConfig, MissingLayers, RunConfig, SandboxConfig};
 pub use error::SearchError;
 pub use estimate::{Estimate, estimate};
-pub use events::{Event, Quiet, SearchObserver};
+pub use events::{Event, IterationReport, Quiet, SearchObserver};
 pub use search::{CONFIG_FILE, resume, run};
 pub use store::{CandidateRecord, STORE_FILE, Status, Store};
 pub use summary::{

@@ -2,6 +2,8 @@
 //! finished candidate is not trained again, a recorded reflection is not rebuilt, so running the
 //! same run directory twice (`--resume`) continues where the first stopped.
 
+mod report;
+
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -401,6 +403,7 @@ impl<'a> Runner<'a> {
             let rec = self.fixed_candidate(t, "init", &src)?;
             if rec.status == Status::Trained {
                 self.reflect(t, -1, 0, &rec, &[], &[])?;
+                self.report(t, -1, std::slice::from_ref(&rec), Some(&rec), 1)?;
                 best = Some(rec.clone());
                 trained.push(rec);
             }
@@ -449,6 +452,7 @@ impl<'a> Runner<'a> {
             for (m, b) in bases.iter().enumerate() {
                 self.reflect(t, it, m as u32, b, &tried, &failed)?;
             }
+            self.report(t, it, &records, best.as_ref(), bases.len())?;
             self.write_summary(None, false)?;
         }
         if self.cfg.runs > 0

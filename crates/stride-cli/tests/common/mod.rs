@@ -47,3 +47,27 @@ pub fn tiny_train_config(dir: &Path) -> PathBuf {
     .unwrap();
     cfg
 }
+
+/// Every TensorBoard run under `logdir` as TensorBoard itself reads it (`tb_read.py`): run →
+/// {"scalars": tag → [[step, value]], "texts": tag → [[step, text]]}.
+pub fn tensorboard_read(logdir: &Path) -> serde_json::Value {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let python = root.join("vendor/py/bin/python");
+    assert!(
+        python.exists(),
+        "{} is missing: run scripts/setup-test-tools.sh (it installs tensorboard)",
+        python.display()
+    );
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/common/tb_read.py");
+    let out = Command::new(&python)
+        .arg(&script)
+        .arg(logdir)
+        .output()
+        .expect("run the TensorBoard reader");
+    assert!(
+        out.status.success(),
+        "TensorBoard's reader failed (scripts/setup-test-tools.sh installs it): {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
+}
