@@ -88,11 +88,7 @@ fn open(dir: &Path) -> Result<EventWriter, ReportError> {
 /// `text` as a Markdown code block, so TensorBoard shows it as written; the fence is longer than
 /// any run of backticks inside (a reflection quotes fenced code).
 fn fenced(lang: &str, text: &str) -> String {
-    let longest = text
-        .split(|c| c != '`')
-        .map(str::len)
-        .max()
-        .unwrap_or(0);
+    let longest = text.split(|c| c != '`').map(str::len).max().unwrap_or(0);
     let fence = "`".repeat(longest.max(2) + 1);
     format!("{fence}{lang}\n{text}\n{fence}")
 }

@@ -116,3 +116,93 @@ fn bad_training_input_is_one_clear_error() {
         "policy.json: cannot read",
     );
 }
+
+/// The trainer's TensorBoard tags and the metrics.jsonl field each one plots.
+const TRAIN_TAGS: &[(&str, &str)] = &[
+    ("reward/total", "reward"),
+    ("fitness/mean_speed", "mean_speed"),
+    ("fitness/success_rate", "success_rate"),
+    ("fitness/fall_rate", "fall_rate"),
+    ("episode/length_s", "mean_episode_length_s"),
+    ("loss/policy", "policy_loss"),
+    ("loss/value", "value_loss"),
+    ("loss/entropy", "entropy"),
+    ("ppo/approx_kl", "approx_kl"),
+    ("ppo/kl", "kl"),
+    ("ppo/clip_fraction", "clip_fraction"),
+    ("ppo/learning_rate", "learning_rate"),
+    ("ppo/explained_variance", "explained_variance"),
+    ("ppo/action_std", "action_std"),
+    ("perf/fps", "fps"),
+];
+
+#[test]
+fn tensorboard_reads_every_training_metric_at_its_step() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny_train_config(dir.path());
+    let out = dir.path().join("run");
+    let o = stride(&[
+        "train",
+        "--reward",
+        "human",
+        "--steps",
+        "3072",
+        "--quiet",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let metrics: Vec<serde_json::Value> = std::fs::read_to_string(out.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(metrics.len(), 48, "3072 steps = 48 iterations of 8 × 8");
+    // What each tag must hold, from metrics.jsonl: (step, value) per iteration.
+    let mut want: std::collections::BTreeMap<String, Vec<(i64, f32)>> = Default::default();
+    for m in &metrics {
+        let step = m["env_steps"].as_i64().unwrap();
+        let mut fields: Vec<(String, f64)> = TRAIN_TAGS
+            .iter()
+            .map(|(tag, k)| (tag.to_string(), m[*k].as_f64().unwrap()))
+            .collect();
+        for (k, v) in m["reward_terms"].as_object().unwrap() {
+            fields.push((format!("reward_terms/{k}"), v.as_f64().unwrap()));
+        }
+        for (tag, v) in fields {
+            // TensorBoard keeps scalars as f32 (and serde_json may read its f64 print 1 ULP off).
+            want.entry(tag).or_default().push((step, v as f32));
+        }
+    }
+    assert!(
+        want.len() > TRAIN_TAGS.len() + 3,
+        "the human reward's terms: {want:?}"
+    );
+    let runs = common::tensorboard_read(&out);
+    let tb = &runs["tb"]["scalars"];
+    let got: std::collections::BTreeMap<String, Vec<(i64, f32)>> = tb
+        .as_object()
+        .unwrap_or_else(|| panic!("no run `tb` in {runs}"))
+        .iter()
+        .map(|(tag, points)| {
+            let p = points
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| (p[0].as_i64().unwrap(), p[1].as_f64().unwrap() as f32))
+                .collect();
+            (tag.clone(), p)
+        })
+        .collect();
+    assert_eq!(
+        got.keys().collect::<Vec<_>>(),
+        want.keys().collect::<Vec<_>>()
+    );
+    for (tag, w) in &want {
+        assert_eq!(&got[tag], w, "{tag}");
+    }
+    // Episodes ended, so the fitness curves carry numbers, not only zeros.
+    assert!(want["episode/length_s"].iter().any(|(_, v)| *v > 0.0));
+}

@@ -521,7 +521,13 @@ mod tests {
         // As a binary's `$ORIGIN/../../vendor/lib` RUNPATH spells it.
         let via = root.join("wt/target/debug/../../vendor/lib");
         resolve(&via, false, &mut binds, &mut links, 0);
-        resolve(&root.join("wt/vendor/lib2"), true, &mut binds, &mut links, 0);
+        resolve(
+            &root.join("wt/vendor/lib2"),
+            true,
+            &mut binds,
+            &mut links,
+            0,
+        );
         let lib = root.join("shared/vendor/lib");
         assert_eq!(binds, [(lib.clone(), false), (lib, true)]);
         assert_eq!(

@@ -1,6 +1,8 @@
 //! Helpers shared by the CLI tests: run the built `stride` binary, check its errors, tiny configs.
 #![allow(dead_code)] // each test binary uses a different subset
 
+pub mod search;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
