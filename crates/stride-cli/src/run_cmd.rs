@@ -125,6 +125,10 @@ pub struct RunArgs {
     /// Print summary.json instead of the table at the end.
     #[arg(long)]
     json: bool,
+    /// Seconds of video of the final policy on each terrain, rendered headless into
+    /// RUN_DIR/media/ at the end (0: none).
+    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    media_seconds: f64,
 }
 
 impl RunArgs {
@@ -332,6 +336,14 @@ fn default_dir(c: &RunConfig) -> PathBuf {
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
+    let min = stride_render::SNAPSHOT_TIMES[2];
+    if !(a.media_seconds == 0.0 || (a.media_seconds >= min && a.media_seconds <= 600.0)) {
+        anyhow::bail!(
+            "--media-seconds: {} must be 0 (no media) or in {min}..=600 (the pose strip is drawn at {:?} s)",
+            a.media_seconds,
+            stride_render::SNAPSHOT_TIMES
+        );
+    }
     let exe = std::env::current_exe().context("cannot find the stride executable for workers")?;
     let (view, summary): (View, Summary) = match &a.resume {
         Some(dir) => {
@@ -349,10 +361,35 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
     };
     view.header.finish_and_clear();
+    if a.media_seconds > 0.0 {
+        media(&summary, a.media_seconds, a.quiet);
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print!("{}", summary.table());
     }
     Ok(())
+}
+
+/// Renders the final policy on every terrain; a machine without EGL or ffmpeg loses the videos, not
+/// the run.
+fn media(summary: &Summary, seconds: f64, quiet: bool) {
+    for m in stride_render::render_run_media(&summary.run_dir, summary, seconds) {
+        match &m.outcome {
+            Ok(s) if !quiet => eprintln!(
+                "{}: {} s of the final policy ({} falls) in {}",
+                m.terrain,
+                seconds,
+                s.falls,
+                m.paths
+                    .video
+                    .as_deref()
+                    .unwrap_or(m.policy.as_path())
+                    .display()
+            ),
+            Ok(_) => {}
+            Err(e) => eprintln!("warning: {}: no video of the final policy: {e}", m.terrain),
+        }
+    }
 }

@@ -53,6 +53,8 @@ fn replay(
     );
     let mut args = vec![
         "run",
+        "--media-seconds",
+        "0",
         "--method",
         method,
         "--samples",

@@ -229,6 +229,8 @@ fn recorded_replies_with_failures_repairs_reflection_and_final_stage() {
     // The table names the run directory.
     let out = stride(&[
         "run".into(),
+        "--media-seconds".into(),
+        "0".into(),
         "--resume".into(),
         run.to_str().unwrap().into(),
         "--quiet".into(),
@@ -307,6 +309,8 @@ fn a_run_killed_mid_iteration_resumes_without_retraining_or_reasking() {
 
     let out = stride(&[
         "run".into(),
+        "--media-seconds".into(),
+        "0".into(),
         "--resume".into(),
         run.to_str().unwrap().into(),
         "--quiet".into(),
@@ -333,6 +337,8 @@ fn a_run_killed_mid_iteration_resumes_without_retraining_or_reasking() {
     let before = std::fs::read(run.join("summary.json")).unwrap();
     ok(&stride(&[
         "run".into(),
+        "--media-seconds".into(),
+        "0".into(),
         "--resume".into(),
         run.to_str().unwrap().into(),
         "--quiet".into(),
@@ -827,6 +833,8 @@ fn a_reply_nested_20000_deep_fails_its_candidate_and_the_run_and_its_resume_fini
     // The stored reply is read again on resume: it must not crash the run either.
     let resumed = stride(&[
         "run".into(),
+        "--media-seconds".into(),
+        "0".into(),
         "--resume".into(),
         run.to_str().unwrap().into(),
         "--quiet".into(),

@@ -238,6 +238,8 @@ fn search_events_are_the_summary_the_store_and_the_sent_reflections() {
     // the old one...
     stride(&[
         "run".into(),
+        "--media-seconds".into(),
+        "0".into(),
         "--resume".into(),
         run.to_str().unwrap().into(),
         "--quiet".into(),

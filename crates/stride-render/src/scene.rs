@@ -47,13 +47,13 @@ impl Scene {
         let mj = model.mujoco();
         let global = &mj.vis().global;
         let (max_w, max_h) = (global.offwidth as u32, global.offheight as u32);
-        if width == 0 || width > max_w || width % 2 != 0 {
+        if width == 0 || width > max_w || !width.is_multiple_of(2) {
             return Err(RenderError::config(
                 "width",
                 format!("{width} must be even and in 2..={max_w}"),
             ));
         }
-        if height == 0 || height > max_h || height % 2 != 0 {
+        if height == 0 || height > max_h || !height.is_multiple_of(2) {
             return Err(RenderError::config(
                 "height",
                 format!("{height} must be even and in 2..={max_h}"),

@@ -139,6 +139,8 @@ pub fn tiny(dir: &Path, steps: u64) -> Vec<String> {
         "256",
         "--eval-episodes",
         "4",
+        "--media-seconds",
+        "0",
         "--quiet",
         "--json",
     ]
