@@ -51,7 +51,7 @@ pub struct Snapshot {
 /// What a clip showed.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ClipStats {
-    /// Frames drawn.
+    /// Frames of the clip (drawn when a frame sink was given).
     pub frames: usize,
     /// Frame rate of the clip \[frames/s\].
     pub fps: f64,
@@ -61,14 +61,18 @@ pub struct ClipStats {
     pub base: Vec<[f64; 3]>,
 }
 
-/// Runs the policy of `ckpt` for `cfg.seconds` and hands every frame (RGB, `cfg.width` ×
-/// `cfg.height`, rows top to bottom) to `frame`; also draws the poses at `snapshot_times` \[s\].
+/// Something that takes a clip's frames (RGB, rows top to bottom).
+pub type FrameSink<'a> = &'a mut dyn FnMut(&[u8]) -> Result<(), RenderError>;
+
+/// Runs the policy of `ckpt` for `cfg.seconds`, hands every frame (`cfg.width` × `cfg.height`) to
+/// `frames` if given, and draws the poses at `snapshot_times` \[s\]. Without `frames` only the
+/// snapshots are drawn.
 pub fn render_clip(
     ckpt: &Checkpoint,
     spec: RobotSpec,
     cfg: &ClipConfig,
     snapshot_times: &[f64],
-    mut frame: impl FnMut(&[u8]) -> Result<(), RenderError>,
+    mut frames: Option<FrameSink<'_>>,
 ) -> Result<(ClipStats, Vec<Snapshot>), RenderError> {
     if !(cfg.seconds.is_finite() && cfg.seconds > 0.0 && cfg.seconds <= 3600.0) {
         return Err(RenderError::config(
@@ -121,16 +125,19 @@ pub fn render_clip(
     };
     let mut snapshots = Vec::new();
     for step in 0..steps {
-        let wants_frame = step % every == 0;
-        let wants_snap = snap_steps.contains(&step);
-        if wants_frame || wants_snap {
+        let frame_step = step % every == 0;
+        if frame_step {
+            stats.frames += 1;
+            stats.base.push(env.state().base_pos);
+        }
+        let sink = frames.as_mut().filter(|_| frame_step);
+        let snaps = snap_steps.iter().filter(|s| **s == step).count();
+        if sink.is_some() || snaps > 0 {
             let rgb = scene.draw(env.data().qpos())?;
-            if wants_frame {
-                frame(rgb)?;
-                stats.frames += 1;
-                stats.base.push(env.state().base_pos);
+            if let Some(sink) = sink {
+                sink(rgb)?;
             }
-            for _ in snap_steps.iter().filter(|s| **s == step) {
+            for _ in 0..snaps {
                 snapshots.push(Snapshot {
                     time: step as f64 * dt,
                     rgb: rgb.to_vec(),

@@ -16,7 +16,7 @@ mod scene;
 mod strip;
 mod video;
 
-pub use clip::{ClipCamera, ClipConfig, ClipStats, Snapshot, clip_fps, render_clip};
+pub use clip::{ClipCamera, ClipConfig, ClipStats, FrameSink, Snapshot, clip_fps, render_clip};
 pub use error::RenderError;
 pub use media::{MediaPaths, media_paths, render_media};
 pub use run_media::{MEDIA_DIR, SNAPSHOT_TIMES, TerrainMedia, render_run_media};

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use stride_rl::Checkpoint;
 use stride_robot::RobotSpec;
 
-use crate::clip::{ClipConfig, ClipStats, clip_fps, render_clip};
+use crate::clip::{ClipConfig, ClipStats, FrameSink, clip_fps, render_clip};
 use crate::error::RenderError;
 use crate::strip::{pose_strip, write_png};
 use crate::video::VideoWriter;
@@ -52,11 +52,10 @@ pub fn render_media(
         }
     }
     let (w, h) = (cfg.width as usize, cfg.height as usize);
-    // The frame rate is known only once the model's control rate is; open the encoder on the
-    // first frame.
+    // Opened on the first frame, so a rollout that fails first leaves no empty file.
     let mut video: Option<VideoWriter> = None;
     let fps = clip_fps(ckpt, cfg);
-    let (stats, snaps) = render_clip(ckpt, spec, cfg, snapshot_times, |rgb| {
+    let mut push = |rgb: &[u8]| -> Result<(), RenderError> {
         if let Some(path) = &out.video {
             if video.is_none() {
                 video = Some(VideoWriter::create(path, w, h, fps)?);
@@ -66,7 +65,9 @@ pub fn render_media(
             }
         }
         Ok(())
-    })?;
+    };
+    let sink: Option<FrameSink<'_>> = out.video.as_ref().map(|_| &mut push as FrameSink<'_>);
+    let (stats, snaps) = render_clip(ckpt, spec, cfg, snapshot_times, sink)?;
     if let Some(v) = video {
         v.finish()?;
     }

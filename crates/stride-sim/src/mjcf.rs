@@ -42,12 +42,13 @@ pub fn build_mjcf(spec: &RobotSpec, terrain: &Terrain, sim: &SimConfig) -> Strin
         sim.physics_dt, sim.solver_iterations
     );
     let _ = writeln!(x, "  <size memory=\"4M\"/>");
-    // Visual settings only (no effect on physics): an offscreen buffer large enough for HD video,
-    // a checkered ground so motion shows under a tracking camera, and a robot colour that stands
-    // out from ground and sky.
+    // Visual settings only (no effect on physics): an offscreen buffer large enough for HD video;
+    // no shadow map (with Mesa's software rasteriser it made a frame 2.4× slower, measured with
+    // `stride render`, and under the headlight it barely showed); a checkered ground so motion
+    // shows under a tracking camera, and a robot colour that stands out from ground and sky.
     let _ = writeln!(
         x,
-        "  <visual><global offwidth=\"1920\" offheight=\"1080\"/><headlight ambient=\"0.4 0.4 0.4\" diffuse=\"0.6 0.6 0.6\"/></visual>"
+        "  <visual><global offwidth=\"1920\" offheight=\"1080\"/><quality shadowsize=\"0\"/><headlight ambient=\"0.4 0.4 0.4\" diffuse=\"0.6 0.6 0.6\"/></visual>"
     );
     let _ = writeln!(
         x,
