@@ -11,6 +11,8 @@
 mod clip;
 mod error;
 mod media;
+#[cfg(feature = "viewer")]
+mod play;
 mod run_media;
 mod scene;
 mod strip;
@@ -19,6 +21,8 @@ mod video;
 pub use clip::{ClipCamera, ClipConfig, ClipStats, FrameSink, Snapshot, clip_fps, render_clip};
 pub use error::RenderError;
 pub use media::{MediaPaths, media_paths, render_media};
+#[cfg(feature = "viewer")]
+pub use play::{PlayConfig, PlayStats, play};
 pub use run_media::{MEDIA_DIR, SNAPSHOT_TIMES, TerrainMedia, render_run_media};
 pub use scene::{CameraView, Scene};
 pub use strip::{pose_strip, write_png};
