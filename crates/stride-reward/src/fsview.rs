@@ -207,6 +207,7 @@ impl MountPlan {
         let mut binds: Vec<(PathBuf, bool)> = Vec::new();
         let mut links: Vec<(PathBuf, PathBuf)> = Vec::new();
         for (p, writable) in wanted {
+            ancestor_links(&p, &mut links);
             resolve(&p, writable, &mut binds, &mut links, 0);
         }
         // Parents before children; a read-only path inside another read-only one is already
@@ -454,6 +455,29 @@ fn resolve(
     resolve(&abs, writable, binds, links, depth + 1);
 }
 
+/// Adds every symbolic link among the ancestors of `p` (`/a/vendor` in `/a/vendor/lib`), so the
+/// path as written still leads to its bound target inside the view: [`resolve`] binds the real
+/// path only, and the loader looks a `DT_RUNPATH` folder up by the path the binary names (a
+/// worktree whose `vendor/` links to another checkout's).
+fn ancestor_links(p: &Path, links: &mut Vec<(PathBuf, PathBuf)>) {
+    for a in p.ancestors().skip(1) {
+        let (Some(parent), Some(name)) = (a.parent(), a.file_name()) else {
+            continue;
+        };
+        let Ok(real) = parent.canonicalize().map(|d| d.join(name)) else {
+            continue;
+        };
+        let is_link = real
+            .symlink_metadata()
+            .is_ok_and(|m| m.file_type().is_symlink());
+        if let (true, Ok(target)) = (is_link, std::fs::read_link(&real))
+            && !links.iter().any(|(l, _)| *l == real)
+        {
+            links.push((real, target));
+        }
+    }
+}
+
 /// `p` under the new root (`/newroot/...`, as seen between the two pivots).
 fn in_newroot(p: &Path) -> PathBuf {
     Path::new("/newroot").join(p.strip_prefix("/").unwrap_or(p))
@@ -496,5 +520,22 @@ mod tests {
         std::fs::write(&script, "#!/bin/sh\n").unwrap();
         assert!(runpath_dirs(&script).is_empty());
         std::fs::remove_file(&script).unwrap();
+    }
+
+    #[test]
+    fn a_symlinked_ancestor_of_a_path_is_recreated_in_the_view() {
+        let tmp = tempfile::tempdir().unwrap();
+        let root = tmp.path().canonicalize().unwrap();
+        std::fs::create_dir_all(root.join("shared/lib")).unwrap();
+        std::fs::create_dir_all(root.join("wt/target/debug")).unwrap();
+        std::os::unix::fs::symlink(root.join("shared"), root.join("wt/vendor")).unwrap();
+        // As `$ORIGIN/../../vendor/lib` expands for a binary in wt/target/debug.
+        let p = root.join("wt/target/debug/../../vendor/lib");
+        let mut links = Vec::new();
+        ancestor_links(&p, &mut links);
+        assert_eq!(links, vec![(root.join("wt/vendor"), root.join("shared"))]);
+        let mut links = Vec::new();
+        ancestor_links(&root.join("shared/lib"), &mut links);
+        assert!(links.is_empty(), "{links:?}");
     }
 }
