@@ -5,6 +5,7 @@ mod candidate;
 mod code_bench;
 mod env_cmd;
 mod prompt_cmd;
+mod report_cmd;
 mod reward_bench;
 mod reward_cmd;
 mod run_cmd;
@@ -37,6 +38,8 @@ enum Command {
     Train(train_cmd::TrainArgs),
     /// Evaluate a trained policy: speed, success, falls.
     Eval(train_cmd::EvalArgs),
+    /// Write a run's self-contained HTML report (or two runs compared) [default: RUN/report.html].
+    Report(report_cmd::ReportArgs),
     /// Print the exact messages sent to the LLM for a task.
     Prompt(prompt_cmd::PromptArgs),
     /// Check LLM-written reward code without training.
@@ -97,6 +100,7 @@ fn main() -> ExitCode {
         } => sandbox_bench::bench_sandbox(a),
         Command::Worker { command } => reward_cmd::worker(command),
         Command::Prompt(a) => prompt_cmd::prompt(a),
+        Command::Report(a) => report_cmd::report(a),
         Command::Reward {
             command: reward_cmd::RewardCommand::Check(a),
         } => match reward_cmd::check(a) {

@@ -324,20 +324,29 @@ fn default_dir(c: &RunConfig) -> PathBuf {
 pub fn run(a: RunArgs) -> Result<()> {
     let exe = std::env::current_exe().context("cannot find the stride executable for workers")?;
     let view = View::new(a.quiet);
-    let summary: Summary = match &a.resume {
-        Some(dir) => stride_search::resume(dir, &exe, &view)?,
+    let (summary, dir): (Summary, PathBuf) = match &a.resume {
+        Some(dir) => (stride_search::resume(dir, &exe, &view)?, dir.clone()),
         None => {
             let cfg = a.config()?;
             let dir = a.out.clone().unwrap_or_else(|| default_dir(&cfg));
             view.say(format!("run directory: {}", dir.display()));
-            stride_search::run(cfg, &dir, &exe, &view)?
+            (stride_search::run(cfg, &dir, &exe, &view)?, dir)
         }
     };
     view.header.finish_and_clear();
+    // The run's results are safe in its directory whatever happens here: a report that cannot
+    // be written is said, and `stride report DIR` can make it again.
+    let report = stride_report::write_report(&dir, None, &dir.join(stride_report::REPORT_FILE));
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print!("{}", summary.table());
+    }
+    match report {
+        // stdout carries the JSON summary alone with --json.
+        Ok(p) if a.json => eprintln!("report: {}", p.display()),
+        Ok(p) => println!("report: {}", p.display()),
+        Err(e) => eprintln!("warning: the report could not be written: {e}"),
     }
     Ok(())
 }

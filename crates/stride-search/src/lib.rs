@@ -29,6 +29,6 @@ pub use events::{Event, Quiet, SearchObserver};
 pub use search::{CONFIG_FILE, resume, run};
 pub use store::{CandidateRecord, STORE_FILE, Status, Store};
 pub use summary::{
-    Best, CandidateSummary, FinalSummary, IterationSummary, Scores, Summary, TerrainResult,
+    Best, CandidateSummary, FinalSummary, IterationSummary, LlmUse, Scores, Summary, TerrainResult,
 };
 pub use worker::{TrainResult, Trained, WorkerJob, WorkerLaunch, run_training};

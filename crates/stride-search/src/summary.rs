@@ -6,18 +6,18 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::{SearchError, io};
 use crate::store::{CandidateRecord, Status, Store};
 
 /// One candidate as the summary shows it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CandidateSummary {
     /// Id (also its folder under the run directory).
     pub id: String,
     /// `trained` or `failed` (`pending` while it is being worked on).
-    pub status: &'static str,
+    pub status: String,
     /// Failure class when failed.
     pub failure_class: Option<String>,
     /// Sample index.
@@ -50,7 +50,8 @@ impl CandidateSummary {
                 Status::Trained => "trained",
                 Status::Failed | Status::Rejected => "failed",
                 Status::Checked => "pending",
-            },
+            }
+            .into(),
             failure_class: c.failure_class.clone(),
             sample: c.sample,
             attempt: c.attempt,
@@ -67,7 +68,7 @@ impl CandidateSummary {
 }
 
 /// The best candidate so far.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Best {
     /// Its id.
     pub id: String,
@@ -78,7 +79,7 @@ pub struct Best {
 }
 
 /// One search iteration.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct IterationSummary {
     /// Terrain.
     pub terrain: String,
@@ -91,7 +92,7 @@ pub struct IterationSummary {
 }
 
 /// The final stage on one terrain.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FinalSummary {
     /// The reward that was trained.
     pub reward: Option<String>,
@@ -108,7 +109,7 @@ pub struct FinalSummary {
 }
 
 /// Final policies evaluated on one terrain, over the seeds.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TerrainResult {
     /// Seeds evaluated.
     pub seeds: usize,
@@ -123,7 +124,7 @@ pub struct TerrainResult {
 }
 
 /// Scores of one terrain.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Scores {
     /// Highest held success rate of any searched reward (the paper's Max Success Score).
     pub max_success_score: Option<f64>,
@@ -150,7 +151,7 @@ pub struct Scores {
 }
 
 /// LLM use.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LlmUse {
     /// Replies recorded.
     pub replies: u64,
@@ -163,7 +164,7 @@ pub struct LlmUse {
 }
 
 /// The whole summary.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
     /// The run directory.
     pub run_dir: PathBuf,
@@ -444,6 +445,16 @@ impl Summary {
         std::fs::rename(&tmp, &path).map_err(io(&path))
     }
 
+    /// Reads `dir/summary.json`, as [`Summary::write`] wrote it.
+    pub fn read(dir: &Path) -> Result<Summary, SearchError> {
+        let path = dir.join("summary.json");
+        let text = std::fs::read(&path).map_err(io(&path))?;
+        serde_json::from_slice(&text).map_err(|e| SearchError::Io {
+            path,
+            reason: format!("not a stride summary: {e}"),
+        })
+    }
+
     /// The summary as a table for the terminal.
     pub fn table(&self) -> String {
         let pct = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:.0}%", 100.0 * x));
@@ -464,7 +475,7 @@ impl Summary {
                 let cells: Vec<String> = it
                     .candidates
                     .iter()
-                    .map(|c| match c.status {
+                    .map(|c| match c.status.as_str() {
                         "trained" => format!("{} ({})", num(c.fitness), pct(c.success_rate)),
                         _ => format!("✗{}", c.failure_class.as_deref().unwrap_or("?")),
                     })

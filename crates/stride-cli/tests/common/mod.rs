@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+pub mod tiny_search;
+
 /// Runs `stride ARGS`.
 pub fn stride(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_stride"))

@@ -1,0 +1,149 @@
+//! A tiny search against a real HTTP server on 127.0.0.1 that answers like an OpenAI-compatible
+//! LLM: the settings and replies `run_cli.rs` and `report_cli.rs` share.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpListener;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+use serde_json::Value;
+
+pub const GOOD: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    let _ = p;
+    let mut r = t.add(\"alive\", 0.5);
+    r += t.add(\"forward\", 2.0 * s.base_lin_vel_world[0].clamp(-1.0, 3.0));
+    r += t.add(\"upright\", -1.0 * (s.projected_gravity[0].powi(2) + s.projected_gravity[1].powi(2)));
+    r
+}";
+
+pub const GOOD_REPAIRED: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+    let _ = p;
+    let mut r = t.add(\"alive\", 1.0);
+    r += t.add(\"forward\", 1.5 * s.base_lin_vel_world[0].clamp(-1.0, 3.0));
+    r
+}";
+
+/// Prefix of a test-server reply sent with `finish_reason: "length"`.
+pub const TRUNCATED: &str = "[length]";
+
+pub fn fenced(code: &str) -> String {
+    format!("Here is the reward.\n\n```rust\n{code}\n```\n")
+}
+
+/// What the test server saw.
+#[derive(Default)]
+pub struct Log {
+    pub requests: Vec<Value>,
+}
+
+/// An OpenAI-compatible server: the first replies of the first iteration come from `first` in
+/// arrival order; a repair request gets GOOD_REPAIRED; anything else gets GOOD.
+pub fn server(first: Vec<String>) -> (String, Arc<Mutex<Log>>) {
+    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let log = Arc::new(Mutex::new(Log::default()));
+    let seen = log.clone();
+    let first = Arc::new(Mutex::new(first.into_iter()));
+    std::thread::spawn(move || {
+        for stream in listener.incoming() {
+            let Ok(stream) = stream else { return };
+            let (seen, first) = (seen.clone(), first.clone());
+            std::thread::spawn(move || {
+                let mut reader = BufReader::new(stream.try_clone().unwrap());
+                let mut line = String::new();
+                if reader.read_line(&mut line).is_err() || line.is_empty() {
+                    return;
+                }
+                let mut len = 0;
+                loop {
+                    let mut h = String::new();
+                    reader.read_line(&mut h).unwrap();
+                    let h = h.trim_end();
+                    if h.is_empty() {
+                        break;
+                    }
+                    if let Some((k, v)) = h.split_once(':')
+                        && k.eq_ignore_ascii_case("content-length")
+                    {
+                        len = v.trim().parse().unwrap();
+                    }
+                }
+                let mut body = vec![0; len];
+                reader.read_exact(&mut body).unwrap();
+                let req: Value = serde_json::from_slice(&body).unwrap();
+                let msgs = req["messages"].as_array().unwrap();
+                let last = msgs.last().unwrap()["content"]
+                    .as_str()
+                    .unwrap()
+                    .to_string();
+                let assistants = msgs.iter().filter(|m| m["role"] == "assistant").count();
+                let text = if last.starts_with("The reward function above failed") {
+                    fenced(GOOD_REPAIRED)
+                } else if assistants == 0 {
+                    first.lock().unwrap().next().unwrap_or_else(|| fenced(GOOD))
+                } else {
+                    fenced(GOOD)
+                };
+                seen.lock().unwrap().requests.push(req);
+                // `[length]` marks a reply the server cut off at the token limit.
+                let (text, finish) = match text.strip_prefix(TRUNCATED) {
+                    Some(t) => (t.to_string(), "length"),
+                    None => (text, "stop"),
+                };
+                let reply = serde_json::json!({
+                    "choices": [{"message": {"role": "assistant", "content": text}, "finish_reason": finish}],
+                    "usage": {"prompt_tokens": 1000, "completion_tokens": 100}
+                })
+                .to_string();
+                let mut s = stream;
+                let _ = write!(
+                    s,
+                    "HTTP/1.1 200 OK\r\ncontent-type: application/json\r\ncontent-length: {}\r\nconnection: close\r\n\r\n{reply}",
+                    reply.len()
+                );
+            });
+        }
+    });
+    (format!("http://{addr}/v1"), log)
+}
+
+/// A run config: tiny networks and budgets, one request at a time (a deterministic order).
+pub fn tiny(dir: &Path, steps: u64) -> Vec<String> {
+    let train = super::tiny_train_config(dir);
+    let cfg = dir.join("run.toml");
+    std::fs::write(&cfg, "[llm]\nconcurrency = 1\n").unwrap();
+    [
+        "run",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--train-config",
+        train.to_str().unwrap(),
+        "--candidate-steps",
+        &steps.to_string(),
+        "--final-steps",
+        "256",
+        "--eval-episodes",
+        "4",
+        "--quiet",
+        "--json",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+pub fn http_args(base: &str) -> Vec<String> {
+    [
+        "--llm",
+        "openai",
+        "--llm-url",
+        base,
+        "--llm-model",
+        "test-model",
+        "--llm-key-env",
+        "",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}

@@ -1,0 +1,150 @@
+//! Line charts as inline SVG, drawn by `plotters`' SVG backend (which escapes every text and
+//! attribute it writes). The legend is left to the page (HTML, escaped there too): a reward can
+//! have twenty components, and a legend inside the plot area would hide the lines.
+
+use plotters::prelude::*;
+
+use crate::RunReportError;
+
+/// Width and height of every chart \[px\].
+const SIZE: (u32, u32) = (720, 300);
+
+/// Series this short get a marker at every point.
+const MARKERS_UP_TO: usize = 40;
+
+/// One named line.
+pub struct Series<'a> {
+    /// Legend name.
+    pub name: &'a str,
+    /// (x, y) points in x order.
+    pub points: &'a [(f64, f64)],
+}
+
+/// A drawn chart.
+#[derive(Debug, Clone)]
+pub struct Chart {
+    /// The `<svg>` element.
+    pub svg: String,
+    /// Each series' name and CSS colour, in drawing order.
+    pub legend: Vec<(String, String)>,
+}
+
+/// The colour of series `i`.
+fn colour(i: usize) -> RGBColor {
+    let (r, g, b) = Palette99::pick(i).rgb();
+    RGBColor(r, g, b)
+}
+
+/// A range that contains every value and has a width, so a flat line still gets an axis.
+fn span(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
+    if !lo.is_finite() {
+        return None;
+    }
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.5 * lo.abs().max(1e-3)
+    };
+    Some((lo - pad, hi + pad))
+}
+
+fn plot_error(e: impl std::fmt::Display) -> RunReportError {
+    RunReportError::Plot(e.to_string())
+}
+
+/// Draws `series` against one pair of axes; `None` when no series has a point.
+pub fn line_chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+) -> Result<Option<Chart>, RunReportError> {
+    let all = || series.iter().flat_map(|s| s.points.iter());
+    let (Some(xs), Some(ys)) = (span(all().map(|p| p.0)), span(all().map(|p| p.1))) else {
+        return Ok(None);
+    };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)
+            .map_err(plot_error)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_labels(6)
+            .y_labels(6)
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(plot_error)?;
+        for (i, s) in series.iter().enumerate() {
+            let c = colour(i);
+            chart
+                .draw_series(LineSeries::new(s.points.iter().copied(), c.stroke_width(2)))
+                .map_err(plot_error)?;
+            // A series of one point draws no line; markers show it (and short series' points).
+            if s.points.len() <= MARKERS_UP_TO {
+                chart
+                    .draw_series(s.points.iter().map(|&p| Circle::new(p, 2, c.filled())))
+                    .map_err(plot_error)?;
+            }
+        }
+        root.present().map_err(plot_error)?;
+    }
+    let legend = series
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let RGBColor(r, g, b) = colour(i);
+            (s.name.to_string(), format!("rgb({r},{g},{b})"))
+        })
+        .collect();
+    Ok(Some(Chart { svg, legend }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_chart_is_one_svg_with_a_line_per_series_and_escaped_text() {
+        let a = [(0.0, 1.0), (1.0, 2.0), (2.0, 1.5)];
+        let b = [(1.0, 3.0)];
+        let c = line_chart(
+            "</svg><script>x()</script>",
+            "steps",
+            "m/s",
+            &[
+                Series {
+                    name: "a",
+                    points: &a,
+                },
+                Series {
+                    name: "b",
+                    points: &b,
+                },
+            ],
+        )
+        .unwrap()
+        .unwrap();
+        assert!(c.svg.starts_with("<svg") && c.svg.trim_end().ends_with("</svg>"));
+        assert_eq!(c.svg.matches("<svg").count(), 1);
+        assert!(!c.svg.contains("<script>"), "{}", c.svg);
+        assert!(c.svg.contains("&lt;/svg&gt;&lt;script&gt;"));
+        // Three points joined by one polyline, the lone point by a marker alone.
+        assert_eq!(c.svg.matches("<polyline").count(), 2, "{}", c.svg);
+        assert_eq!(c.svg.matches("<circle").count(), 4);
+        assert_eq!(c.legend.len(), 2);
+        assert_ne!(c.legend[0].1, c.legend[1].1);
+        assert!(line_chart("t", "x", "y", &[]).unwrap().is_none());
+    }
+}
