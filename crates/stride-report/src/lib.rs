@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 pub use curves::Curves;
 pub use jsonl::JsonlWriter;
 pub use media::{Embedded, Media};
-pub use run::{Candidate, IterationRow, Reflection, RunData, TerrainRun};
+pub use run::{Candidate, IterationRow, Reflection, Reply, RunData, TerrainRun};
 pub use tensorboard::{EventWriter, masked_crc};
 
 /// The report's file name inside a run directory, where `stride run` writes it.
@@ -96,7 +96,9 @@ pub fn write_report(
     out: &Path,
 ) -> Result<PathBuf, RunReportError> {
     let html = render(run, other)?;
-    let name = out.file_name().map_or("report.html".into(), |n| n.to_string_lossy());
+    let name = out
+        .file_name()
+        .map_or("report.html".into(), |n| n.to_string_lossy());
     let tmp = out.with_file_name(format!(".{name}.tmp"));
     std::fs::write(&tmp, html).map_err(|e| RunReportError::io(&tmp, e))?;
     std::fs::rename(&tmp, out).map_err(|e| RunReportError::io(out, e))?;

@@ -5,7 +5,7 @@ use maud::{DOCTYPE, Markup, PreEscaped, html};
 use stride_search::Summary;
 
 use crate::RunReportError;
-use crate::plot::{Series, line_chart};
+use crate::plot::{Series, iteration_chart};
 use crate::run::RunData;
 use crate::section::{best_points, figure, num, pct, terrain_section};
 
@@ -147,9 +147,8 @@ fn comparison(runs: &[&RunData], labels: &[&str]) -> Result<Markup, RunReportErr
             .zip(&points)
             .map(|(name, points)| Series { name, points })
             .collect();
-        let chart = line_chart(
+        let chart = iteration_chart(
             "best fitness so far per iteration",
-            "iteration",
             "held fitness [m/s]",
             &series,
         )?;

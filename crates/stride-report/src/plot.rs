@@ -62,6 +62,25 @@ pub fn line_chart(
     y_label: &str,
     series: &[Series<'_>],
 ) -> Result<Option<Chart>, RunReportError> {
+    chart(title, x_label, y_label, series, false)
+}
+
+/// As [`line_chart`], for x values that are iterations: only whole numbers are labelled.
+pub fn iteration_chart(
+    title: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+) -> Result<Option<Chart>, RunReportError> {
+    chart(title, "iteration", y_label, series, true)
+}
+
+fn chart(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+    whole_x: bool,
+) -> Result<Option<Chart>, RunReportError> {
     let all = || series.iter().flat_map(|s| s.points.iter());
     let (Some(xs), Some(ys)) = (span(all().map(|p| p.0)), span(all().map(|p| p.1))) else {
         return Ok(None);
@@ -77,15 +96,22 @@ pub fn line_chart(
             .y_label_area_size(64)
             .build_cartesian_2d(xs.0..xs.1, ys.0..ys.1)
             .map_err(plot_error)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
+        let whole = |v: &f64| match v.fract() {
+            0.0 => format!("{v:.0}"),
+            _ => String::new(),
+        };
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(x_label)
             .y_desc(y_label)
-            .x_labels(6)
             .y_labels(6)
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(plot_error)?;
+            .light_line_style(WHITE.mix(0.0));
+        if whole_x {
+            mesh.x_labels((xs.1 - xs.0).ceil() as usize + 1)
+                .x_label_formatter(&whole);
+        } else {
+            mesh.x_labels(6);
+        }
+        mesh.draw().map_err(plot_error)?;
         for (i, s) in series.iter().enumerate() {
             let c = colour(i);
             chart
@@ -140,8 +166,8 @@ mod tests {
         assert_eq!(c.svg.matches("<svg").count(), 1);
         assert!(!c.svg.contains("<script>"), "{}", c.svg);
         assert!(c.svg.contains("&lt;/svg&gt;&lt;script&gt;"));
-        // Three points joined by one polyline, the lone point by a marker alone.
-        assert_eq!(c.svg.matches("<polyline").count(), 2, "{}", c.svg);
+        // One 2-px polyline per series (axes and ticks are 1 px), a marker per point.
+        assert_eq!(c.svg.matches(r#"stroke-width="2""#).count(), 2, "{}", c.svg);
         assert_eq!(c.svg.matches("<circle").count(), 4);
         assert_eq!(c.legend.len(), 2);
         assert_ne!(c.legend[0].1, c.legend[1].1);

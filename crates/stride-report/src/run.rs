@@ -30,13 +30,24 @@ pub struct IterationRow {
     pub cost_usd: f64,
 }
 
+/// The LLM reply a candidate came from.
+#[derive(Debug, Clone)]
+pub struct Reply {
+    /// Its text.
+    pub text: String,
+    /// Input + output tokens.
+    pub tokens: u64,
+    /// Cost \[USD\].
+    pub cost_usd: f64,
+}
+
 /// One candidate and its training.
 #[derive(Debug, Clone)]
 pub struct Candidate {
     /// Its record in the store.
     pub record: CandidateRecord,
     /// The LLM reply it came from (none for baselines and the final stage).
-    pub reply: Option<String>,
+    pub reply: Option<Reply>,
     /// Its training's series.
     pub curves: Curves,
 }
@@ -153,7 +164,11 @@ fn terrain_run(
         let reply = match record.kind.as_str() {
             "llm" => store
                 .reply(t, record.iteration, record.sample, record.attempt)?
-                .map(|r| r.reply.text),
+                .map(|r| Reply {
+                    tokens: r.reply.usage.input_tokens + r.reply.usage.output_tokens,
+                    cost_usd: r.reply.cost_usd,
+                    text: r.reply.text,
+                }),
             _ => None,
         };
         // Ids are the candidates' folders under the run directory, wherever it has moved since.
@@ -177,14 +192,7 @@ fn terrain_run(
             .collect();
         let fitness: Vec<f64> = trained.iter().filter_map(|r| r.fitness).collect();
         let finished = of_it.iter().filter(|c| c.record.status.is_final()).count();
-        let (mut tokens, mut cost_usd) = (0, 0.0);
-        for c in &of_it {
-            let r = &c.record;
-            if let Some(s) = store.reply(t, r.iteration, r.sample, r.attempt)? {
-                tokens += s.reply.usage.input_tokens + s.reply.usage.output_tokens;
-                cost_usd += s.reply.cost_usd;
-            }
-        }
+        let replies = || of_it.iter().filter_map(|c| c.reply.as_ref());
         rows.push(IterationRow {
             iteration: it.iteration,
             best_fitness: max(fitness.iter().copied()),
@@ -192,8 +200,8 @@ fn terrain_run(
             best_success: max(trained.iter().filter_map(|r| r.success_rate)),
             best_so_far: it.best_so_far.as_ref().map(|b| (b.id.clone(), b.fitness)),
             code_success: (finished > 0).then(|| trained.len() as f64 / finished as f64),
-            tokens,
-            cost_usd,
+            tokens: replies().map(|r| r.tokens).sum(),
+            cost_usd: replies().map(|r| r.cost_usd).sum(),
         });
     }
     let mut reflections = Vec::new();

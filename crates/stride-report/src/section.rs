@@ -8,7 +8,7 @@ use crate::RunReportError;
 use crate::curves::Curves;
 use crate::diff::diff;
 use crate::media::Embedded;
-use crate::plot::{Chart, Series, line_chart};
+use crate::plot::{Chart, Series, iteration_chart, line_chart};
 use crate::run::TerrainRun;
 
 /// A number to 3 decimals, or a dash.
@@ -40,8 +40,11 @@ pub fn figure(c: Option<Chart>, empty: &str) -> Markup {
     }
 }
 
+/// (x, y) points of one line.
+pub type Points = Vec<(f64, f64)>;
+
 /// Best so far per iteration (and each iteration's own best) as (iteration, fitness) points.
-pub fn best_points(t: &TerrainRun) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+pub fn best_points(t: &TerrainRun) -> (Points, Points) {
     let so_far = t
         .rows
         .iter()
@@ -191,7 +194,7 @@ fn failures(t: &TerrainRun) -> Markup {
         @for c in t.searched().filter(|c| c.reply.is_some()) {
             details.reply {
                 summary { code { (c.record.id) } }
-                pre.text { (c.reply.as_deref().unwrap_or_default()) }
+                pre.text { (c.reply.as_ref().map_or("", |r| r.text.as_str())) }
             }
         }
     }
@@ -200,9 +203,8 @@ fn failures(t: &TerrainRun) -> Markup {
 /// The whole section of terrain `t` of a run summarised by `s`.
 pub fn terrain_section(s: &Summary, t: &TerrainRun) -> Result<Markup, RunReportError> {
     let (so_far, own) = best_points(t);
-    let best_plot = line_chart(
+    let best_plot = iteration_chart(
         "best fitness per iteration",
-        "iteration",
         "held fitness [m/s]",
         &[
             Series {

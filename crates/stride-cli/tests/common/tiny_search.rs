@@ -16,7 +16,8 @@ pub const GOOD: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut T
     r
 }";
 
-pub const GOOD_REPAIRED: &str = "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
+pub const GOOD_REPAIRED: &str =
+    "pub fn compute_reward(s: &State, p: &Progress, t: &mut Terms) -> f64 {
     let _ = p;
     let mut r = t.add(\"alive\", 1.0);
     r += t.add(\"forward\", 1.5 * s.base_lin_vel_world[0].clamp(-1.0, 3.0));
