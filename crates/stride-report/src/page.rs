@@ -47,7 +47,7 @@ fn budget(b: &serde_json::Value) -> String {
 fn header(label: &str, s: &Summary) -> Markup {
     html! {
         table.run {
-            tr { th { "run" } td { (label) " " code { (s.run_dir.display().to_string()) } } }
+            tr { th { "run" } td { @if !label.is_empty() { (label) " " } code { (s.run_dir.display().to_string()) } } }
             tr { th { "method" } td { (s.method) } }
             tr { th { "LLM backend" } td { (s.backend) } }
             tr { th { "task" } td { (s.task) } }
@@ -170,8 +170,8 @@ fn comparison(runs: &[&RunData], labels: &[&str]) -> Result<Markup, RunReportErr
 
 /// The whole document for one run, or two compared.
 pub fn document(runs: &[&RunData]) -> Result<String, RunReportError> {
-    const LABELS: [&str; 2] = ["A", "B"];
-    let labels = &LABELS[..runs.len().min(2)];
+    // A single run needs no label.
+    let labels: &[&str] = if runs.len() > 1 { &["A", "B"] } else { &[""] };
     let title = match runs {
         [a] => format!("stride run report: {}", a.dir.display()),
         _ => "stride run comparison".to_string(),

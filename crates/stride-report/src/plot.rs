@@ -51,6 +51,16 @@ fn span(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     Some((lo - pad, hi + pad))
 }
 
+/// An environment-step count as an axis label: 2.5M, 400k, 256.
+fn steps(v: &f64) -> String {
+    match v.abs() {
+        a if a >= 1e6 => format!("{:.1}M", v / 1e6),
+        a if a >= 1e4 => format!("{:.0}k", v / 1e3),
+        a if a >= 1e3 => format!("{:.1}k", v / 1e3),
+        _ => format!("{v:.0}"),
+    }
+}
+
 fn plot_error(e: impl std::fmt::Display) -> RunReportError {
     RunReportError::Plot(e.to_string())
 }
@@ -109,7 +119,7 @@ fn chart(
             mesh.x_labels((xs.1 - xs.0).ceil() as usize + 1)
                 .x_label_formatter(&whole);
         } else {
-            mesh.x_labels(6);
+            mesh.x_labels(6).x_label_formatter(&steps);
         }
         mesh.draw().map_err(plot_error)?;
         for (i, s) in series.iter().enumerate() {
@@ -172,5 +182,9 @@ mod tests {
         assert_eq!(c.legend.len(), 2);
         assert_ne!(c.legend[0].1, c.legend[1].1);
         assert!(line_chart("t", "x", "y", &[]).unwrap().is_none());
+        assert_eq!(
+            [steps(&2.5e6), steps(&4.0e5), steps(&1500.0), steps(&256.0)],
+            ["2.5M", "400k", "1.5k", "256"]
+        );
     }
 }
