@@ -7,6 +7,7 @@ mod env_cmd;
 mod export_cmd;
 mod prompt_cmd;
 mod render_cmd;
+mod report_cmd;
 mod reward_bench;
 mod reward_cmd;
 mod run_cmd;
@@ -47,6 +48,8 @@ enum Command {
         #[command(subcommand)]
         command: export_cmd::ExportCommand,
     },
+    /// Write a run's self-contained HTML report (or two runs compared) [default: RUN/report.html].
+    Report(report_cmd::ReportArgs),
     /// Print the exact messages sent to the LLM for a task.
     Prompt(prompt_cmd::PromptArgs),
     /// Check LLM-written reward code without training.
@@ -109,6 +112,7 @@ fn main() -> ExitCode {
         } => sandbox_bench::bench_sandbox(a),
         Command::Worker { command } => reward_cmd::worker(command),
         Command::Prompt(a) => prompt_cmd::prompt(a),
+        Command::Report(a) => report_cmd::report(a),
         Command::Reward {
             command: reward_cmd::RewardCommand::Check(a),
         } => match reward_cmd::check(a) {

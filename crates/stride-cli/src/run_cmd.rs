@@ -364,10 +364,20 @@ pub fn run(a: RunArgs) -> Result<()> {
     if a.media_seconds > 0.0 {
         media(&summary, a.media_seconds, a.quiet);
     }
+    // The run's results are safe in its directory whatever happens here: a report that cannot
+    // be written is said, and `stride report DIR` can make it again.
+    let dir = &summary.run_dir;
+    let report = stride_report::write_report(dir, None, &dir.join(stride_report::REPORT_FILE));
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print!("{}", summary.table());
+    }
+    match report {
+        // stdout carries the JSON summary alone with --json.
+        Ok(p) if a.json => eprintln!("report: {}", p.display()),
+        Ok(p) => println!("report: {}", p.display()),
+        Err(e) => eprintln!("warning: the report could not be written: {e}"),
     }
     Ok(())
 }
