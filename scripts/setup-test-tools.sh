@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Installs what the tests use besides Rust and MuJoCo: Debian's ffmpeg (video encoding and ffprobe),
-# Chromium (the report test), Mesa's EGL with its software rasteriser (headless rendering), and a
-# Python virtual environment in vendor/py with onnxruntime (the ONNX export test) and
-# tensorboard + tbparse (the TensorBoard test). Idempotent: installs only what is missing.
+# Chromium (the report test), Mesa's EGL and GLX with its software rasteriser (headless rendering;
+# Xvfb for the viewer test), and a Python virtual environment in vendor/py with onnxruntime (the ONNX
+# export test) and tensorboard + tbparse (the TensorBoard test). Idempotent: installs only what is missing.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 
-debs=(ffmpeg chromium libegl1 libegl-mesa0 libgl1-mesa-dri libgles2)
+debs=(ffmpeg chromium libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libglx-mesa0 xvfb xauth)
 missing=()
 for p in "${debs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -43,6 +43,8 @@ enum Command {
     Eval(train_cmd::EvalArgs),
     /// Draw a trained policy with MuJoCo's renderer (headless): a video or a pose strip.
     Render(render_cmd::RenderArgs),
+    /// Watch a trained policy act live in MuJoCo's interactive viewer (needs a display).
+    Play(render_cmd::PlayArgs),
     /// Export a trained policy for deployment.
     Export {
         #[command(subcommand)]
@@ -97,6 +99,7 @@ fn main() -> ExitCode {
         Command::Train(a) => train_cmd::train(a),
         Command::Eval(a) => train_cmd::eval(a),
         Command::Render(a) => render_cmd::render(a),
+        Command::Play(a) => render_cmd::play(a),
         Command::Export { command } => export_cmd::run(command),
         Command::Bench {
             command: BenchCommand::Update(a),

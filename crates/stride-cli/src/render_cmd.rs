@@ -114,3 +114,62 @@ pub fn render(a: RenderArgs) -> Result<()> {
     );
     Ok(())
 }
+
+/// `stride play`
+#[derive(Debug, Args)]
+pub struct PlayArgs {
+    /// Training output folder (or a checkpoint file).
+    #[arg(long, value_name = "DIR")]
+    policy: PathBuf,
+    /// Terrain: flat, wave or random-uniform.
+    #[arg(long, default_value = "flat")]
+    terrain: String,
+    /// Terrain difficulty level (0 = easiest).
+    #[arg(long, default_value_t = 0)]
+    level: u32,
+    /// Stop after this many seconds (default: when the window is closed).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Forward speed command [m/s] (default: the training command's top).
+    #[arg(long)]
+    command: Option<f64>,
+    /// Seed of the initial state.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print what was shown as JSON at the end.
+    #[arg(long)]
+    json: bool,
+}
+
+#[cfg(feature = "viewer")]
+pub fn play(a: PlayArgs) -> Result<()> {
+    let ckpt = Checkpoint::load(&a.policy)?;
+    let spec = crate::train_cmd::robot(ckpt.robot.as_ref())?;
+    if let Some(s) = a.seconds.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        bail!("--seconds: {s} must be a positive number");
+    }
+    let cfg = stride_render::PlayConfig {
+        terrain: a.terrain.parse()?,
+        level: a.level,
+        seconds: a.seconds,
+        seed: a.seed,
+        command: Some(a.command.unwrap_or(ckpt.sim.command.lin_vel_x[1])),
+    };
+    let stats = stride_render::play(&ckpt, spec, &cfg)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&stats)?);
+    } else {
+        println!(
+            "{} control steps shown in {} frames ({} falls)",
+            stats.steps, stats.frames, stats.falls
+        );
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "viewer"))]
+pub fn play(_: PlayArgs) -> Result<()> {
+    bail!(
+        "this stride was built without the viewer: build it with `--features viewer` (the default)"
+    )
+}

@@ -258,3 +258,45 @@ fn render_input_errors_are_clear() {
         "none",
     );
 }
+
+#[test]
+fn play_opens_the_viewer_on_a_display_and_keeps_real_time() {
+    // Xvfb: a real X server with Mesa's GLX, no screen.
+    let probe = Command::new("xvfb-run").arg("--help").output();
+    assert!(
+        probe.is_ok(),
+        "`xvfb-run` is missing: run scripts/setup-test-tools.sh"
+    );
+    let o = Command::new("xvfb-run")
+        .args([
+            "-a",
+            env!("CARGO_BIN_EXE_stride"),
+            "play",
+            "--policy",
+            POLICY,
+        ])
+        .args(["--seconds", "2", "--json"])
+        .output()
+        .unwrap();
+    assert_success(&o);
+    let stats: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (steps, frames) = (
+        stats["steps"].as_u64().unwrap(),
+        stats["frames"].as_u64().unwrap(),
+    );
+    // 2 s at 50 Hz; a loaded machine draws fewer frames but steps the same simulated time, unless
+    // a frame takes longer than 10 control steps (0.2 s).
+    assert!((50..=101).contains(&steps), "{stats}");
+    assert!(frames >= 5 && frames <= steps, "{stats}");
+
+    let o = Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(["play", "--policy", POLICY, "--seconds", "1"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("the viewer needs a display"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -14,6 +14,15 @@ pub enum RenderError {
         /// What EGL or MuJoCo reported.
         reason: String,
     },
+    /// The interactive viewer could not open a window.
+    #[error(
+        "the viewer needs a display (X11 or Wayland) with OpenGL ({reason}); `stride render` draws \
+         without one"
+    )]
+    Viewer {
+        /// What was missing or failed.
+        reason: String,
+    },
     /// MuJoCo's renderer failed after the context was created.
     #[error("MuJoCo renderer: {0}")]
     Renderer(String),

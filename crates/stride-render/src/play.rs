@@ -45,11 +45,10 @@ pub fn play(
     spec: RobotSpec,
     cfg: &PlayConfig,
 ) -> Result<PlayStats, RenderError> {
-    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
-        return Err(RenderError::Gl {
-            reason: "no display: neither DISPLAY nor WAYLAND_DISPLAY is set (`stride render` \
-                     draws headless)"
-                .into(),
+    let set = |v: &str| std::env::var_os(v).is_some_and(|s| !s.is_empty());
+    if !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
+        return Err(RenderError::Viewer {
+            reason: "neither DISPLAY nor WAYLAND_DISPLAY is set".into(),
         });
     }
     let episode = cfg.seconds.unwrap_or(3600.0).max(1.0);
@@ -94,12 +93,17 @@ pub fn play(
         {
             break;
         }
-        env.observe(&mut obs);
-        let outcome = env.step(policy.act(&obs, 1));
-        stats.steps += 1;
-        if outcome.done() {
-            stats.falls += u32::from(outcome.terminated);
-            env.reset();
+        // Real time: every control step due by now, several per frame when drawing is slower
+        // than the control rate (at most 10, so a stalled window does not freeze on a backlog).
+        let due = (start.elapsed().as_secs_f64() / dt.as_secs_f64()) as u64 + 1;
+        for _ in 0..due.saturating_sub(stats.steps).clamp(1, 10) {
+            env.observe(&mut obs);
+            let outcome = env.step(policy.act(&obs, 1));
+            stats.steps += 1;
+            if outcome.done() {
+                stats.falls += u32::from(outcome.terminated);
+                env.reset();
+            }
         }
         shown.qpos_mut().copy_from_slice(env.data().qpos());
         shown.forward();
@@ -108,9 +112,8 @@ pub fn play(
             .render()
             .map_err(|e| RenderError::Renderer(e.to_string()))?;
         stats.frames += 1;
-        // Real time: the next step is due one control period after this one.
-        let due = start + dt * stats.steps as u32;
-        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+        let next = start + dt.mul_f64(stats.steps as f64);
+        if let Some(wait) = next.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }
     }
