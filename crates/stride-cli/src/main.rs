@@ -5,6 +5,7 @@ mod candidate;
 mod code_bench;
 mod env_cmd;
 mod export_cmd;
+mod policy_args;
 mod prompt_cmd;
 mod render_cmd;
 mod report_cmd;

@@ -7,20 +7,14 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use clap::Args;
 use stride_render::{ClipCamera, ClipConfig, MediaPaths, render_media};
-use stride_rl::Checkpoint;
+
+use crate::policy_args::PolicyArgs;
 
 /// `stride render`
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// Training output folder (or a checkpoint file).
-    #[arg(long, value_name = "DIR")]
-    policy: PathBuf,
-    /// Terrain: flat, wave or random-uniform.
-    #[arg(long, default_value = "flat")]
-    terrain: String,
-    /// Terrain difficulty level (0 = easiest).
-    #[arg(long, default_value_t = 0)]
-    level: u32,
+    #[command(flatten)]
+    policy: PolicyArgs,
     /// Length of the clip [s].
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
@@ -45,20 +39,13 @@ pub struct RenderArgs {
     /// Camera: track (follows the base) or fixed (stays at the start).
     #[arg(long, default_value = "track")]
     camera: String,
-    /// Forward speed command [m/s] (default: the training command's top).
-    #[arg(long)]
-    command: Option<f64>,
-    /// Seed of the initial state.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
     /// Print what the clip showed as JSON (frames, fps, falls, the base position of every frame).
     #[arg(long)]
     json: bool,
 }
 
 pub fn render(a: RenderArgs) -> Result<()> {
-    let ckpt = Checkpoint::load(&a.policy)?;
-    let spec = crate::train_cmd::robot(ckpt.robot.as_ref())?;
+    let p = a.policy.load()?;
     let out = match a.out.extension().and_then(|e| e.to_str()) {
         Some("png") if a.poses.is_some() => bail!("--poses: --out is already the pose strip"),
         Some("png") => MediaPaths {
@@ -83,18 +70,18 @@ pub fn render(a: RenderArgs) -> Result<()> {
         other => bail!("--camera: unknown camera `{other}` (expected track or fixed)"),
     };
     let cfg = ClipConfig {
-        terrain: a.terrain.parse()?,
-        level: a.level,
+        terrain: p.terrain,
+        level: a.policy.level,
         seconds: a.seconds,
         width: a.width,
         height: a.height,
         fps: a.fps,
-        seed: a.seed,
-        command: Some(a.command.unwrap_or(ckpt.sim.command.lin_vel_x[1])),
+        seed: a.policy.seed,
+        command: Some(p.command),
         camera,
     };
     let t0 = Instant::now();
-    let stats = render_media(&ckpt, spec, &cfg, &a.snapshots, &out)?;
+    let stats = render_media(&p.ckpt, p.spec, &cfg, &a.snapshots, &out)?;
     if a.json {
         println!("{}", serde_json::to_string(&stats)?);
         return Ok(());
@@ -118,24 +105,11 @@ pub fn render(a: RenderArgs) -> Result<()> {
 /// `stride play`
 #[derive(Debug, Args)]
 pub struct PlayArgs {
-    /// Training output folder (or a checkpoint file).
-    #[arg(long, value_name = "DIR")]
-    policy: PathBuf,
-    /// Terrain: flat, wave or random-uniform.
-    #[arg(long, default_value = "flat")]
-    terrain: String,
-    /// Terrain difficulty level (0 = easiest).
-    #[arg(long, default_value_t = 0)]
-    level: u32,
+    #[command(flatten)]
+    policy: PolicyArgs,
     /// Stop after this many seconds (default: when the window is closed).
     #[arg(long)]
     seconds: Option<f64>,
-    /// Forward speed command [m/s] (default: the training command's top).
-    #[arg(long)]
-    command: Option<f64>,
-    /// Seed of the initial state.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
     /// Print what was shown as JSON at the end.
     #[arg(long)]
     json: bool,
@@ -143,19 +117,18 @@ pub struct PlayArgs {
 
 #[cfg(feature = "viewer")]
 pub fn play(a: PlayArgs) -> Result<()> {
-    let ckpt = Checkpoint::load(&a.policy)?;
-    let spec = crate::train_cmd::robot(ckpt.robot.as_ref())?;
+    let p = a.policy.load()?;
     if let Some(s) = a.seconds.filter(|s| !(s.is_finite() && *s > 0.0)) {
         bail!("--seconds: {s} must be a positive number");
     }
     let cfg = stride_render::PlayConfig {
-        terrain: a.terrain.parse()?,
-        level: a.level,
+        terrain: p.terrain,
+        level: a.policy.level,
         seconds: a.seconds,
-        seed: a.seed,
-        command: Some(a.command.unwrap_or(ckpt.sim.command.lin_vel_x[1])),
+        seed: a.policy.seed,
+        command: Some(p.command),
     };
-    let stats = stride_render::play(&ckpt, spec, &cfg)?;
+    let stats = stride_render::play(&p.ckpt, p.spec, &cfg)?;
     if a.json {
         println!("{}", serde_json::to_string(&stats)?);
     } else {

@@ -7,7 +7,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use stride_report::{EventWriter, JsonlWriter};
 use stride_reward::Reward;
-use stride_rl::{Checkpoint, EvalConfig, IterationMetrics, TrainConfig, TrainObserver};
+use stride_rl::{EvalConfig, IterationMetrics, TrainConfig, TrainObserver};
 use stride_robot::RobotSpec;
 use stride_search::WorkerJob;
 use stride_sim::{SimConfig, TerrainKind};
@@ -59,30 +59,17 @@ pub struct TrainArgs {
 /// `stride eval`
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Training output folder (or a checkpoint file).
-    #[arg(long, value_name = "DIR")]
-    policy: PathBuf,
-    /// Terrain: flat, wave or random-uniform.
-    #[arg(long, default_value = "flat")]
-    terrain: String,
-    /// Terrain difficulty level (0 = easiest).
-    #[arg(long, default_value_t = 0)]
-    level: u32,
+    #[command(flatten)]
+    policy: crate::policy_args::PolicyArgs,
     /// Episodes.
     #[arg(long, default_value_t = 32)]
     episodes: usize,
     /// Episode length [s].
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
-    /// Seed.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
     /// Success threshold [m/s] (default: the training target).
     #[arg(long)]
     target_speed: Option<f64>,
-    /// Forward speed command [m/s] (default: the training command).
-    #[arg(long)]
-    command: Option<f64>,
     /// Threads.
     #[arg(long, default_value_t = 2)]
     threads: usize,
@@ -246,24 +233,24 @@ pub fn process_cpu_seconds() -> f64 {
 }
 
 pub fn eval(a: EvalArgs) -> Result<()> {
-    let ckpt = Checkpoint::load(&a.policy)?;
-    let spec = robot(ckpt.robot.as_ref())?;
+    let p = a.policy.load()?;
+    let (ckpt, spec) = (&p.ckpt, p.spec);
     if !(a.seconds.is_finite() && a.seconds > 0.0) {
         bail!("--seconds: {} must be a positive number", a.seconds);
     }
     let target = a.target_speed.unwrap_or(ckpt.train.target_speed);
     let cfg = EvalConfig {
-        terrain: a.terrain.parse()?,
-        level: a.level,
+        terrain: p.terrain,
+        level: a.policy.level,
         episodes: a.episodes,
         episode_length: a.seconds,
-        seed: a.seed,
+        seed: a.policy.seed,
         threads: a.threads,
         target_speed: target,
-        command: Some(a.command.unwrap_or(ckpt.sim.command.lin_vel_x[1])),
+        command: Some(p.command),
         record: a.record.is_some(),
     };
-    let r = stride_rl::evaluate(&ckpt, spec, &cfg)?;
+    let r = stride_rl::evaluate(ckpt, spec, &cfg)?;
     if let (Some(path), Some(rec)) = (&a.record, &r.recording) {
         std::fs::write(path, serde_json::to_vec(rec)?)
             .with_context(|| format!("{}: cannot write", path.display()))?;

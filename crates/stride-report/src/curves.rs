@@ -10,20 +10,17 @@ use stride_search::feedback::MAX_METRICS_BYTES;
 
 use crate::RunReportError;
 
-/// The fields of one metrics.jsonl line the report plots.
+/// The fields of one metrics.jsonl line (`stride_rl::IterationMetrics`) the report plots. Every one
+/// is required: a field the trainer renamed is an error naming the line, never a silent 0. A term
+/// may be `null` (serde_json's spelling of a non-finite mean), which plots no point.
 #[derive(Debug, Deserialize)]
 struct Line {
     env_steps: u64,
-    #[serde(default)]
-    reward_terms: BTreeMap<String, f64>,
-    #[serde(default)]
+    reward_terms: BTreeMap<String, Option<f64>>,
     episodes: usize,
-    #[serde(default)]
     mean_speed: f64,
-    #[serde(default)]
-    command_max: Option<f64>,
-    #[serde(default)]
-    terrain_level: Option<f64>,
+    command_max: f64,
+    terrain_level: f64,
 }
 
 /// A training's series against environment steps.
@@ -76,14 +73,13 @@ impl Curves {
                 push(&mut c.fitness, l.mean_speed);
             }
             for (name, v) in l.reward_terms {
-                push(c.terms.entry(name).or_default(), v);
+                let series = c.terms.entry(name).or_default();
+                if let Some(v) = v {
+                    push(series, v);
+                }
             }
-            if let Some(v) = l.command_max {
-                push(&mut c.command_max, v);
-            }
-            if let Some(v) = l.terrain_level {
-                push(&mut c.terrain_level, v);
-            }
+            push(&mut c.command_max, l.command_max);
+            push(&mut c.terrain_level, l.terrain_level);
         }
         Ok(c)
     }
@@ -120,5 +116,13 @@ mod tests {
         std::fs::write(&p, "{\"env_steps\": \"many\"}\n").unwrap();
         let e = Curves::load(&p).unwrap_err().to_string();
         assert!(e.contains("metrics.jsonl") && e.contains("line 1"), "{e}");
+        // A renamed field is an error, not a curve of zeros.
+        std::fs::write(
+            &p,
+            r#"{"env_steps":64,"reward_terms":{},"episodes":1,"speed":0.5,"command_max":1,"terrain_level":0}"#,
+        )
+        .unwrap();
+        let e = Curves::load(&p).unwrap_err().to_string();
+        assert!(e.contains("mean_speed"), "{e}");
     }
 }
