@@ -12,10 +12,12 @@ fn minibatch(
     rng: &mut impl Rng,
 ) -> (Minibatch, Vec<f32>) {
     let (no, na) = (shape.num_obs(), shape.num_actions());
-    let mut mb = Minibatch::default();
-    mb.obs = (0..rows * no)
-        .map(|_| rng.random_range(-1.5..1.5))
-        .collect();
+    let mut mb = Minibatch {
+        obs: (0..rows * no)
+            .map(|_| rng.random_range(-1.5..1.5))
+            .collect(),
+        ..Minibatch::default()
+    };
     // Old policy = current policy with perturbed means, so ratios spread on both sides of the clip.
     let mut net = CpuPolicy::new(shape.clone(), params.to_vec(), 1);
     let mut mean = vec![0.0; rows * na];

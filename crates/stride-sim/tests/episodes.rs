@@ -8,8 +8,10 @@ use stride_sim::{Env, Recording, SimConfig, SimModel, State, TerrainKind, VecEnv
 
 #[test]
 fn time_out_is_a_truncation_and_a_fall_is_a_termination() {
-    let mut sim = SimConfig::default();
-    sim.episode_length = 1.0;
+    let sim = SimConfig {
+        episode_length: 1.0,
+        ..SimConfig::default()
+    };
     let model = SimModel::new(RobotSpec::humanoid16(), sim).unwrap();
     let mut env = Env::new(model.clone(), 3);
     let zero = vec![0.0f32; model.num_actions()];
@@ -128,8 +130,8 @@ fn a_rollout_can_be_recorded_and_replayed_from_json() {
     let pelvis = rec.bodies.iter().position(|b| b == "pelvis").unwrap();
     let last = rec.frames.last().unwrap();
     let p = env.state().base_pos;
-    for k in 0..3 {
-        assert!((last.pos[pelvis][k] as f64 - p[k]).abs() < 1e-5);
+    for (recorded, now) in last.pos[pelvis].iter().zip(p) {
+        assert!((*recorded as f64 - now).abs() < 1e-5);
     }
     let json = serde_json::to_string(&rec).unwrap();
     let back: Recording = serde_json::from_str(&json).unwrap();
