@@ -4,26 +4,31 @@ mod common;
 
 use common::{fails_with, stride, tiny_train_config};
 
-#[test]
-fn train_then_eval_a_tiny_policy() {
-    let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny_train_config(dir.path());
-    let out = dir.path().join("run");
-    let o = stride(&[
-        "train",
-        "--reward",
-        "sparse",
-        "--steps",
-        "192",
-        "--seed",
-        "3",
+/// `stride train ARGS --quiet` with the tiny config into `dir/run`; returns that folder.
+fn train_tiny(dir: &std::path::Path, args: &[&str]) -> std::path::PathBuf {
+    let cfg = tiny_train_config(dir);
+    let out = dir.join("run");
+    let mut all = vec!["train"];
+    all.extend_from_slice(args);
+    all.extend([
         "--quiet",
         "--config",
         cfg.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
     ]);
+    let o = stride(&all);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+#[test]
+fn train_then_eval_a_tiny_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = train_tiny(
+        dir.path(),
+        &["--reward", "sparse", "--steps", "192", "--seed", "3"],
+    );
     let metrics = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
     assert_eq!(
         metrics.lines().count(),
@@ -139,21 +144,7 @@ const TRAIN_TAGS: &[(&str, &str)] = &[
 #[test]
 fn tensorboard_reads_every_training_metric_at_its_step() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny_train_config(dir.path());
-    let out = dir.path().join("run");
-    let o = stride(&[
-        "train",
-        "--reward",
-        "human",
-        "--steps",
-        "3072",
-        "--quiet",
-        "--config",
-        cfg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = train_tiny(dir.path(), &["--reward", "human", "--steps", "3072"]);
     let metrics: Vec<serde_json::Value> = std::fs::read_to_string(out.join("metrics.jsonl"))
         .unwrap()
         .lines()

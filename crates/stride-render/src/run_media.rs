@@ -36,15 +36,11 @@ pub struct TerrainMedia {
 pub fn render_run_media(run_dir: &Path, summary: &Summary, seconds: f64) -> Vec<TerrainMedia> {
     let best_policy = |search_terrain: &str| -> Option<PathBuf> {
         let f = summary.final_stage.get(search_terrain)?;
-        let best = f
+        let (_, best) = f
             .seeds
             .iter()
-            .filter(|s| s.fitness.is_some())
-            .max_by(|a, b| {
-                a.fitness
-                    .unwrap_or(f64::MIN)
-                    .total_cmp(&b.fitness.unwrap_or(f64::MIN))
-            })?;
+            .filter_map(|s| s.fitness.map(|v| (v, s)))
+            .max_by(|a, b| a.0.total_cmp(&b.0))?;
         // A candidate's id is its folder; its worker trains into `train/` there.
         Some(run_dir.join(&best.id).join("train").join(POLICY_FILE))
     };
