@@ -1,19 +1,13 @@
-//! Training an LLM-written reward: the orchestrator side (`stride train --reward FILE.rs`) checks
-//! the candidate, then runs the training in a sandboxed child (`stride worker train`) and classifies
-//! how it ended; the worker side loads the library, seals itself with seccomp and trains.
-
-use std::path::Path;
+//! Training an LLM-written reward (`stride train --reward FILE.rs`): the candidate is checked, then
+//! trained in a sandboxed child (`stride worker train`, whose body is
+//! `stride_search::worker::trainer`), and how that ended is reported.
 
 use anyhow::{Context, Result, bail};
-use stride_reward::sandbox::seal;
-use stride_reward::{
-    Checker, Compiler, Failure, FailureClass, GuardedReward, LoadedReward, smoke_limits,
-};
-use stride_rl::{RlError, TrainSetup};
+use stride_reward::{Checker, Compiler, smoke_limits};
 use stride_robot::RobotSpec;
-use stride_search::{TrainResult, Trained, WorkerJob, WorkerLaunch, run_training};
+use stride_search::{WorkerJob, run_training};
 
-use crate::train_cmd::{Outputs, progress_bar};
+use crate::train_cmd::progress_bar;
 
 /// Checks the candidate, trains it in a worker process and reports how that ended.
 pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result<()> {
@@ -32,7 +26,7 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
         bail!(
             "{}: rejected ({}):\n{}",
             job.source.display(),
-            verdict.class.unwrap_or("?"),
+            verdict.class.map_or("?", |c| c.name()),
             verdict.message
         );
     }
@@ -49,7 +43,7 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
             ));
         }
     };
-    let result = run_training(&exe, &checker.compiler, spec, job, &mut on_line)
+    let result = run_training(&exe, &checker.compiler, spec, job, &mut on_line, &|| false)
         .with_context(|| format!("{}: cannot run the training worker", job.out.display()))?;
     if let Some(b) = &bar {
         b.finish();
@@ -76,66 +70,4 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
         Err(f) => f,
     };
     bail!("{}: {}", job.source.display(), failure)
-}
-
-/// The worker: load the library the orchestrator compiled, seal, train, write `result.json`.
-pub fn worker_train(job_path: &Path) -> Result<()> {
-    let launch: WorkerLaunch = serde_json::from_slice(
-        &std::fs::read(job_path).with_context(|| format!("{}: cannot read", job_path.display()))?,
-    )
-    .with_context(|| format!("{}: not a worker job", job_path.display()))?;
-    let (job, library) = (&launch.job, &launch.library);
-    let spec = match &job.robot {
-        Some(d) => RobotSpec::load(d)?,
-        None => RobotSpec::humanoid16(),
-    };
-    let finish = |r: TrainResult| -> Result<()> {
-        std::fs::write(job.out.join("result.json"), serde_json::to_vec_pretty(&r)?)?;
-        Ok(())
-    };
-    let mut out = Outputs::open(&job.out)?;
-    // Sealed before the candidate's library is loaded: read only the library and the robot's
-    // files, write only the job folder (the same policy the mount view was built from).
-    seal(&launch.fs_policy()).map_err(anyhow::Error::msg)?;
-    let reward = match LoadedReward::load(library, &job.reward) {
-        Ok(r) => GuardedReward::new(r),
-        Err(failure) => return finish(TrainResult::Failed { failure }),
-    };
-    // A hung call cannot be interrupted: the watchdog records the fault and ends the process.
-    let result_path = job.out.join("result.json");
-    reward.watch(move |failure| {
-        let failed = TrainResult::Failed { failure };
-        if let Ok(bytes) = serde_json::to_vec_pretty(&failed) {
-            let _ = std::fs::write(&result_path, bytes);
-        }
-        std::process::exit(1);
-    });
-    let setup = TrainSetup {
-        spec,
-        robot_dir: job.robot.clone(),
-        sim: job.sim.clone(),
-        train: job.train.clone(),
-        out: job.out.clone(),
-    };
-    let cpu0 = crate::train_cmd::process_cpu_seconds();
-    let trained = stride_rl::train(&setup, &reward, &mut out);
-    if let Some(failure) = reward.finish() {
-        return finish(TrainResult::Failed { failure });
-    }
-    match trained {
-        Ok(summary) => finish(TrainResult::Trained {
-            summary: Trained::new(summary, crate::train_cmd::process_cpu_seconds() - cpu0),
-        }),
-        Err(RlError::Diverged { iteration, what }) => finish(TrainResult::Failed {
-            failure: Failure::new(
-                FailureClass::TrainDiverged,
-                format!(
-                    "training diverged at iteration {iteration}: {what} became non-finite; scale the reward terms down"
-                ),
-            ),
-        }),
-        Err(e) => finish(TrainResult::Failed {
-            failure: Failure::new(FailureClass::TrainCrashed, e.to_string()),
-        }),
-    }
 }

@@ -86,13 +86,13 @@ pub fn bench_code(a: CodeBenchArgs) -> Result<()> {
             };
             let as_expected = match &expected {
                 None => v.accepted,
-                Some(class) => !v.accepted && v.class == Some(class.as_str()),
+                Some(class) => !v.accepted && v.class.map(|c| c.name()) == Some(class.as_str()),
             };
             results.push(FileResult {
                 file,
                 expected,
                 accepted: v.accepted,
-                class: v.class,
+                class: v.class.map(|c| c.name()),
                 message: v.message,
                 as_expected,
             });

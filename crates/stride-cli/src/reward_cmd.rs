@@ -42,6 +42,16 @@ pub enum WorkerCommand {
         #[arg(long)]
         job: PathBuf,
     },
+    /// Run one training job (compile, train in a sandboxed worker, score on held episodes) and
+    /// write its outcome next to its spec: what every executor runs on its nodes.
+    Job {
+        /// The job's spec file (`job.json`, written by `stride run`).
+        #[arg(long)]
+        spec: PathBuf,
+        /// The binary that runs the sandboxed training (default: this one).
+        #[arg(long)]
+        worker: Option<PathBuf>,
+    },
     /// Report, as JSON, the sandbox layers a worker started like this one gets.
     Layers {
         /// The starting process's user namespace (`/proc/self/ns/user`).
@@ -99,7 +109,7 @@ pub fn check(a: CheckArgs) -> Result<bool> {
     } else {
         println!(
             "rejected ({}):\n{}",
-            verdict.class.unwrap_or("?"),
+            verdict.class.map_or("?", |c| c.name()),
             verdict.message
         );
     }
@@ -115,7 +125,16 @@ pub fn worker(cmd: WorkerCommand) -> Result<()> {
             println!("{}", serde_json::to_string(&answer)?);
             Ok(())
         }
-        WorkerCommand::Train { job } => crate::candidate::worker_train(&job),
+        WorkerCommand::Train { job } => Ok(stride_search::worker::trainer::train_worker(&job)?),
+        WorkerCommand::Job { spec, worker } => {
+            let exe = match worker {
+                Some(w) => w,
+                None => std::env::current_exe()
+                    .context("cannot find the stride executable for the training worker")?,
+            };
+            stride_search::run_job(&spec, &exe)?;
+            Ok(())
+        }
         WorkerCommand::Layers { parent_user_ns } => {
             let layers =
                 stride_reward::probe::report_layers(&parent_user_ns).map_err(anyhow::Error::msg)?;

@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use stride_report::{EventWriter, ReportError};
+use stride_rl::{EventWriter, LogError};
 use stride_search::IterationReport;
 
 /// Writes the search's iteration reports as TensorBoard events.
@@ -30,7 +30,7 @@ impl SearchBoard {
     }
 
     /// Writes one iteration's scalars and texts, and flushes them.
-    pub fn write(&self, r: &IterationReport) -> Result<(), ReportError> {
+    pub fn write(&self, r: &IterationReport) -> Result<(), LogError> {
         let mut writers = self.writers.lock().unwrap_or_else(|e| e.into_inner());
         let w = match writers.entry(r.terrain.clone()) {
             std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
@@ -66,14 +66,14 @@ impl SearchBoard {
     }
 }
 
-fn open(dir: &Path) -> Result<EventWriter, ReportError> {
+fn open(dir: &Path) -> Result<EventWriter, LogError> {
     if let Ok(entries) = std::fs::read_dir(dir) {
         for e in entries.flatten() {
             if e.file_name()
                 .to_string_lossy()
                 .starts_with("events.out.tfevents.")
             {
-                std::fs::remove_file(e.path()).map_err(|err| ReportError {
+                std::fs::remove_file(e.path()).map_err(|err| LogError {
                     path: e.path(),
                     source: err,
                 })?;

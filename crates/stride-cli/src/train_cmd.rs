@@ -5,9 +5,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use stride_report::{EventWriter, JsonlWriter};
 use stride_reward::Reward;
-use stride_rl::{EvalConfig, IterationMetrics, TrainConfig, TrainObserver};
+use stride_rl::{EvalConfig, TrainConfig};
 use stride_robot::RobotSpec;
 use stride_search::WorkerJob;
 use stride_sim::{SimConfig, TerrainKind};
@@ -108,63 +107,6 @@ pub fn progress_bar() -> ProgressBar {
     b
 }
 
-/// Metrics files of a training run, plus one JSON line per iteration on stdout for the orchestrator.
-pub struct Outputs {
-    /// metrics.jsonl
-    pub metrics: JsonlWriter,
-    /// TensorBoard events.
-    pub tb: EventWriter,
-}
-
-impl Outputs {
-    /// Opens `out/metrics.jsonl` and `out/tb/`.
-    pub fn open(out: &std::path::Path) -> Result<Outputs> {
-        Ok(Outputs {
-            metrics: JsonlWriter::append(&out.join("metrics.jsonl"))?,
-            tb: EventWriter::create(&out.join("tb"))?,
-        })
-    }
-}
-
-impl TrainObserver for Outputs {
-    fn on_iteration(&mut self, m: &IterationMetrics) -> Result<(), String> {
-        self.metrics.write(m).map_err(|e| e.to_string())?;
-        let step = m.env_steps as i64;
-        let f = &m.fitness;
-        let u = &m.update;
-        let mut scalars = vec![
-            ("reward/total", m.reward),
-            ("fitness/mean_speed", f.mean_speed),
-            ("fitness/success_rate", f.success_rate),
-            ("fitness/fall_rate", f.fall_rate),
-            ("episode/length_s", f.mean_episode_length_s),
-            ("loss/policy", u.loss.policy_loss),
-            ("loss/value", u.loss.value_loss),
-            ("loss/entropy", u.loss.entropy),
-            ("ppo/approx_kl", u.loss.approx_kl),
-            ("ppo/kl", u.loss.kl),
-            ("ppo/clip_fraction", u.loss.clip_fraction),
-            ("ppo/learning_rate", u.learning_rate),
-            ("ppo/explained_variance", u.explained_variance),
-            ("ppo/action_std", u.action_std),
-            ("perf/fps", m.fps),
-        ];
-        let terms: Vec<(String, f64)> = m
-            .reward_terms
-            .iter()
-            .map(|(k, v)| (format!("reward_terms/{k}"), *v))
-            .collect();
-        scalars.extend(terms.iter().map(|(k, v)| (k.as_str(), *v)));
-        for (tag, v) in scalars {
-            self.tb.scalar(tag, step, v).map_err(|e| e.to_string())?;
-        }
-        self.tb.flush().map_err(|e| e.to_string())?;
-        // The orchestrator reads these lines for its progress bar.
-        println!("{}", serde_json::to_string(m).map_err(|e| e.to_string())?);
-        Ok(())
-    }
-}
-
 pub fn train(a: TrainArgs) -> Result<()> {
     // Built-in rewards take the same path as LLM-written ones: their source is checked, compiled
     // and trained in a sandboxed worker.
@@ -218,18 +160,6 @@ pub fn train(a: TrainArgs) -> Result<()> {
         out: a.out.clone(),
     };
     crate::candidate::train_candidate(&job, &spec, a.quiet)
-}
-
-/// CPU time (user + system) this process has used \[s\], all threads (a sandboxed worker may
-/// have no `/proc`).
-pub fn process_cpu_seconds() -> f64 {
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: getrusage writes into the struct it is given.
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
-        return 0.0;
-    }
-    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    secs(u.ru_utime) + secs(u.ru_stime)
 }
 
 pub fn eval(a: EvalArgs) -> Result<()> {

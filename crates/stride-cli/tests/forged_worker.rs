@@ -9,6 +9,7 @@ mod common;
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 
+use stride_reward::FailureClass;
 use stride_search::{BudgetConfig, Quiet, RunConfig, Status, Store};
 
 /// A worker that answers `worker smoke` with the real binary and forges `worker train`;
@@ -24,14 +25,29 @@ fn forging_worker(policy: Option<&Path>, claimed_speed: f64) -> Planted {
         planted.0.push(visible.clone());
         format!("cp '{}' \"$out/policy.json\"\n", visible.display())
     });
+    let line = serde_json::to_string(&stride_rl::IterationMetrics {
+        iteration: 0,
+        env_steps: 3072,
+        reward_terms: [("speed".to_string(), 99.0)].into(),
+        fitness: stride_rl::fitness::FitnessStats {
+            episodes: 8,
+            mean_speed: claimed_speed,
+            success_rate: 1.0,
+            fall_rate: 0.0,
+            mean_episode_length_s: 20.0,
+        },
+        ..stride_rl::IterationMetrics::default()
+    })
+    .unwrap();
     let script = format!(
         r#"#!/bin/sh
 if [ "$2" = "smoke" ]; then exec "$(dirname "$0")/stride" "$@"; fi
+if [ "$2" = "job" ]; then exec "$(dirname "$0")/stride" "$@"; fi
 out=$(dirname "$4")
 head -c 1000000 /dev/zero | tr '\0' x
 echo
 echo '{{"progress":0.5,"mean_speed":99.0}}'
-{copy}echo '{{"iteration":0,"env_steps":3072,"reward_terms":{{"speed":99.0}},"episodes":8,"mean_speed":{claimed_speed},"success_rate":1.0,"fall_rate":0.0,"mean_episode_length_s":20.0}}' > "$out/metrics.jsonl"
+{copy}echo '{line}' > "$out/metrics.jsonl"
 echo '{{"status":"trained","summary":{{"iterations":1,"env_steps":400000,"elapsed_s":1.0,"cores_busy":1.0,"policy":"/etc/hostname","stopped_by_time":false}}}}' > "$out/result.json"
 "#,
     );
@@ -88,10 +104,10 @@ fn a_forged_result_and_flooded_output_do_not_become_the_score() {
         .candidate("flat/i0/s0a0")
         .unwrap()
         .unwrap();
-    assert_eq!(c.status, Status::Failed, "{}", c.message);
-    assert_eq!(c.failure_class.as_deref(), Some("train_crashed"));
-    assert!(c.message.contains("unusable"), "{}", c.message);
-    assert_eq!(c.fitness, None);
+    assert_eq!(c.status(), Status::Failed, "{}", c.message());
+    assert_eq!(c.failure_class(), Some(FailureClass::TrainCrashed));
+    assert!(c.message().contains("unusable"), "{}", c.message());
+    assert_eq!(c.fitness(), None);
     assert_eq!(summary.scores["flat"].best_fitness, None);
 
     // 2. A real (tiny, untrained) policy in the job folder and a plausible lie (1.9 m/s, full
@@ -116,11 +132,11 @@ fn a_forged_result_and_flooded_output_do_not_become_the_score() {
         .candidate("flat/i0/s0a0")
         .unwrap()
         .unwrap();
-    assert_eq!(c.status, Status::Trained, "{}", c.message);
-    let fitness = c.fitness.unwrap();
+    assert_eq!(c.status(), Status::Trained, "{}", c.message());
+    let fitness = c.fitness().unwrap();
     assert!(
         fitness.abs() < 0.5,
         "recorded fitness {fitness} is not the held evaluation"
     );
-    assert!(c.success_rate.unwrap() < 1.0);
+    assert!(c.success_rate().unwrap() < 1.0);
 }

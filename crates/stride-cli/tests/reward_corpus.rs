@@ -59,7 +59,7 @@ fn every_adversarial_case_is_rejected_or_contained_with_the_right_class() {
             .trim();
         let v = c.check_source(&src, &spec);
         let name = f.file_name().unwrap().to_string_lossy();
-        if v.accepted || v.class != Some(expected) {
+        if v.accepted || v.class.map(|c| c.name()) != Some(expected) {
             failures.push(format!(
                 "{name}: expected {expected}, got {:?}: {}",
                 v.class, v.message

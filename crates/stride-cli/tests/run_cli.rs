@@ -11,7 +11,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use stride_search::Store;
+use stride_search::{JobOutcome, Store};
 
 use common::search::{COMPILE_ERROR, DIVERGES, GOOD, TRUNCATED, fenced, http_args, server, tiny};
 
@@ -166,14 +166,22 @@ fn recorded_replies_with_failures_repairs_reflection_and_final_stage() {
     for t in ["flat", "wave", "random-uniform"] {
         assert_eq!(fin["per_terrain"][t]["seeds"], 1, "{fin}");
     }
-    let eval: Value =
-        serde_json::from_slice(&std::fs::read(run.join("flat/final/seed0/eval.json")).unwrap())
+    // The job runner's outcome, read with the type that wrote it, agrees with the store.
+    let outcome: JobOutcome =
+        serde_json::from_slice(&std::fs::read(run.join("flat/final/seed0/outcome.json")).unwrap())
             .unwrap();
-    assert!(
-        eval["last_policy"]["mean_speed"].is_number()
-            && eval["terrains"]["wave"]["success_rate"].is_number(),
-        "{eval}"
-    );
+    let JobOutcome::Trained(job) = outcome else {
+        panic!("the final training failed: {outcome:?}")
+    };
+    let seed0 = Store::open(&run)
+        .unwrap()
+        .candidate("flat/final/seed0")
+        .unwrap()
+        .unwrap();
+    assert_eq!(seed0.evaluation(), Some(&job.evaluation));
+    assert_eq!(seed0.terrain_evaluations(), job.terrains.as_slice());
+    let names: Vec<&str> = job.terrains.iter().map(|(t, _)| t.name()).collect();
+    assert_eq!(names, ["flat", "wave", "random-uniform"]);
 
     // 4 first replies + 3 repairs + 4 in iteration 1, each asked exactly once.
     let reqs = log.lock().unwrap().requests.clone();
@@ -215,7 +223,8 @@ fn recorded_replies_with_failures_repairs_reflection_and_final_stage() {
         "reply.md",
         "reward.rs",
         "verdict.json",
-        "eval.json",
+        "job.json",
+        "outcome.json",
         "train/metrics.jsonl",
         "train/policy.json",
     ] {
@@ -706,7 +715,7 @@ fn the_time_guard_says_when_it_cut_a_training_short() {
         .candidate("flat/i0/s0a0")
         .unwrap()
         .unwrap();
-    assert!(rec.message.contains("time guard"), "{}", rec.message);
+    assert!(rec.statistics().unwrap().stopped_by_time, "{rec:?}");
 }
 
 #[test]
@@ -734,7 +743,7 @@ fn a_reply_cut_off_at_the_token_limit_is_repaired_not_replaced_by_the_block_it_q
     assert_eq!(it0[1]["status"], "trained");
     let store = Store::open(&run).unwrap();
     let c = store.candidate("flat/i0/s0a0").unwrap().unwrap();
-    assert!(c.message.contains("token limit"), "{}", c.message);
+    assert!(c.message().contains("token limit"), "{}", c.message());
     let reqs = log.lock().unwrap().requests.clone();
     let repair = reqs[1]["messages"].as_array().unwrap().last().unwrap()["content"]
         .as_str()
@@ -826,9 +835,9 @@ fn a_reply_nested_20000_deep_fails_its_candidate_and_the_run_and_its_resume_fini
         .unwrap()
         .unwrap();
     assert!(
-        stored.message.contains("nested deeper"),
+        stored.message().contains("nested deeper"),
         "{}",
-        stored.message
+        stored.message()
     );
     // The stored reply is read again on resume: it must not crash the run either.
     let resumed = stride(&[

@@ -1,48 +1,23 @@
-//! Outputs of stride runs: JSON-lines metrics (the source of truth) and TensorBoard event files
-//! while training, and afterwards the run report, one self-contained HTML file (inline SVG
-//! plots, media as `data:` URIs, no script, nothing loaded at view time) made from a run
-//! directory, or two compared.
+//! The run report: one self-contained HTML file (inline SVG plots, media as `data:` URIs, no
+//! script, nothing loaded at view time) made from a run directory, or two compared.
 #![warn(missing_docs)]
 
 mod curves;
 mod diff;
-mod jsonl;
 mod media;
 mod page;
 mod plot;
 mod run;
 mod section;
-mod tensorboard;
 
 use std::path::{Path, PathBuf};
 
 pub use curves::Curves;
-pub use jsonl::JsonlWriter;
 pub use media::{Embedded, Media};
 pub use run::{Candidate, IterationRow, Reflection, Reply, RunData, TerrainRun};
-pub use tensorboard::{EventWriter, masked_crc};
 
 /// The report's file name inside a run directory, where `stride run` writes it.
 pub const REPORT_FILE: &str = "report.html";
-
-/// An output file could not be written.
-#[derive(Debug, thiserror::Error)]
-#[error("{path}: {source}")]
-pub struct ReportError {
-    /// The file.
-    pub path: std::path::PathBuf,
-    /// What the OS said.
-    pub source: std::io::Error,
-}
-
-impl ReportError {
-    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> ReportError {
-        ReportError {
-            path: path.to_path_buf(),
-            source,
-        }
-    }
-}
 
 /// A run report could not be made.
 #[derive(Debug, thiserror::Error)]

@@ -3,7 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use stride_search::{CandidateRecord, STORE_FILE, Status, Store, Summary};
+use stride_rl::METRICS_FILE;
+use stride_search::job::TRAIN_DIR;
+use stride_search::{CandidateKind, CandidateRecord, STORE_FILE, Status, Store, Summary};
 
 use crate::RunReportError;
 use crate::curves::Curves;
@@ -88,19 +90,21 @@ pub struct TerrainRun {
 impl TerrainRun {
     /// The candidate with `id`.
     pub fn candidate(&self, id: &str) -> Option<&Candidate> {
-        self.candidates.iter().find(|c| c.record.id == id)
+        self.candidates.iter().find(|c| c.record.id.as_str() == id)
     }
 
     /// Searched candidates (LLM and human initialisation), in order.
     pub fn searched(&self) -> impl Iterator<Item = &Candidate> {
         self.candidates
             .iter()
-            .filter(|c| matches!(c.record.kind.as_str(), "llm" | "init"))
+            .filter(|c| c.record.kind.is_searched())
     }
 
     /// Final-stage seeds.
     pub fn finals(&self) -> impl Iterator<Item = &Candidate> {
-        self.candidates.iter().filter(|c| c.record.kind == "final")
+        self.candidates
+            .iter()
+            .filter(|c| matches!(c.record.kind, CandidateKind::Final { .. }))
     }
 }
 
@@ -162,18 +166,22 @@ fn terrain_run(
 ) -> Result<TerrainRun, RunReportError> {
     let mut candidates = Vec::new();
     for record in store.candidates(t)? {
-        let reply = match record.kind.as_str() {
-            "llm" => store
-                .reply(t, record.iteration, record.sample, record.attempt)?
+        let reply = match record.place() {
+            Some((iteration, sample, attempt)) => store
+                .reply(t, iteration as i64, sample, attempt)?
                 .map(|r| Reply {
                     tokens: r.reply.usage.input_tokens + r.reply.usage.output_tokens,
                     cost_usd: r.reply.cost_usd,
                     text: r.reply.text,
                 }),
-            _ => None,
+            None => None,
         };
         // Ids are the candidates' folders under the run directory, wherever it has moved since.
-        let curves = Curves::load(&dir.join(&record.id).join("train").join("metrics.jsonl"))?;
+        let curves = Curves::load(
+            &dir.join(record.id.as_str())
+                .join(TRAIN_DIR)
+                .join(METRICS_FILE),
+        )?;
         candidates.push(Candidate {
             record,
             reply,
@@ -184,21 +192,28 @@ fn terrain_run(
     for it in summary.iterations.iter().filter(|i| i.terrain == t) {
         let of_it: Vec<&Candidate> = candidates
             .iter()
-            .filter(|c| c.record.kind == "llm" && c.record.iteration == it.iteration)
+            .filter(|c| {
+                c.record
+                    .place()
+                    .is_some_and(|(i, _, _)| i as i64 == it.iteration)
+            })
             .collect();
         let trained: Vec<&CandidateRecord> = of_it
             .iter()
             .map(|c| &c.record)
-            .filter(|r| r.status == Status::Trained)
+            .filter(|r| r.status() == Status::Trained)
             .collect();
-        let fitness: Vec<f64> = trained.iter().filter_map(|r| r.fitness).collect();
-        let finished = of_it.iter().filter(|c| c.record.status.is_final()).count();
+        let fitness: Vec<f64> = trained.iter().filter_map(|r| r.fitness()).collect();
+        let finished = of_it
+            .iter()
+            .filter(|c| c.record.status().is_final())
+            .count();
         let replies = || of_it.iter().filter_map(|c| c.reply.as_ref());
         rows.push(IterationRow {
             iteration: it.iteration,
             best_fitness: max(fitness.iter().copied()),
             mean_fitness: mean(&fitness),
-            best_success: max(trained.iter().filter_map(|r| r.success_rate)),
+            best_success: max(trained.iter().filter_map(|r| r.success_rate())),
             best_so_far: it.best_so_far.as_ref().map(|b| (b.id.clone(), b.fitness)),
             code_success: (finished > 0).then(|| trained.len() as f64 / finished as f64),
             tokens: replies().map(|r| r.tokens).sum(),

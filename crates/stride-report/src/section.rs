@@ -179,7 +179,7 @@ fn failures(t: &TerrainRun) -> Markup {
     let failed: Vec<_> = t
         .candidates
         .iter()
-        .filter(|c| matches!(c.record.status, Status::Failed | Status::Rejected))
+        .filter(|c| matches!(c.record.status(), Status::Failed | Status::Rejected))
         .collect();
     html! {
         h3 { "Failed candidates" }
@@ -188,8 +188,8 @@ fn failures(t: &TerrainRun) -> Markup {
                 thead { tr { th { "candidate" } th { "class" } th { "message" } } }
                 tbody { @for c in &failed { tr {
                     td { code { (c.record.id) } }
-                    td { (c.record.failure_class.as_deref().unwrap_or("?")) }
-                    td { pre.text { (c.record.message) } }
+                    td { (c.record.failure_class().map_or("?", |f| f.name())) }
+                    td { pre.text { (c.record.message()) } }
                 } } }
             }
         }
@@ -222,9 +222,9 @@ pub fn terrain_section(s: &Summary, t: &TerrainRun) -> Result<Markup, RunReportE
     )?;
     let learning: Vec<Series<'_>> = t
         .searched()
-        .filter(|c| c.record.status == Status::Trained)
+        .filter(|c| c.record.status() == Status::Trained)
         .map(|c| Series {
-            name: &c.record.id,
+            name: c.record.id.as_str(),
             points: &c.curves.fitness,
         })
         .collect();

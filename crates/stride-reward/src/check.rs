@@ -1,7 +1,6 @@
 //! `stride reward check`: extract → validate → compile → smoke test in a sandboxed worker process.
 //! The orchestrator never loads the library; whatever the candidate does, it gets a verdict.
 
-use std::io::Read;
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -9,9 +8,10 @@ use std::time::Duration;
 use serde::Serialize;
 use stride_robot::RobotSpec;
 
+use crate::child::{Crash, run_child};
 use crate::compile::Compiler;
 use crate::failure::{Failure, FailureClass};
-use crate::sandbox::{FsPolicy, Limits, isolate_worker, real_path, wait_with_deadline};
+use crate::sandbox::{FsPolicy, Limits, isolate_worker, real_path};
 use crate::smoke::SmokeReport;
 use crate::validate::validate;
 
@@ -34,7 +34,7 @@ pub struct Verdict {
     /// Whether the candidate may be trained.
     pub accepted: bool,
     /// The failure class, or null.
-    pub class: Option<&'static str>,
+    pub class: Option<FailureClass>,
     /// What went wrong (for the LLM), or a summary of the smoke test.
     pub message: String,
     /// The compiled library, when compilation succeeded.
@@ -49,7 +49,7 @@ impl Verdict {
     fn failed(f: Failure, library: Option<PathBuf>, cached: bool) -> Verdict {
         Verdict {
             accepted: false,
-            class: Some(f.class.name()),
+            class: Some(f.class),
             message: f.message,
             library,
             cached,
@@ -118,41 +118,31 @@ impl Checker {
         if let Some(d) = &robot {
             cmd.arg("--robot").arg(d);
         }
-        cmd.stdin(Stdio::null())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped());
+        cmd.stdin(Stdio::null());
         let fs = FsPolicy {
             read: std::iter::once(library).chain(robot).collect(),
             write: Vec::new(),
         };
         isolate_worker(&mut cmd, self.limits.clone(), &self.worker_exe, &fs);
-        let internal = |e: std::io::Error| {
+        let mut last_answer = None;
+        let end = run_child(
+            &mut cmd,
+            self.limits.wall,
+            &mut |l| {
+                if l.starts_with('{') {
+                    last_answer = Some(l.to_string());
+                }
+            },
+            &|| false,
+        )
+        .map_err(|e| {
             Failure::new(
                 FailureClass::SmokeTimeout,
                 format!("internal: cannot start the worker: {e}"),
             )
-        };
-        let mut child = cmd.spawn().map_err(internal)?;
-        let (mut out, err) = (
-            child.stdout.take().expect("piped"),
-            child.stderr.take().expect("piped"),
-        );
-        let t_out = std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = out.read_to_string(&mut s);
-            s
-        });
-        let t_err = std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = err.take(64 * 1024).read_to_string(&mut s);
-            s
-        });
-        let status = wait_with_deadline(&mut child, self.limits.wall);
-        let (stdout, stderr) = (
-            t_out.join().unwrap_or_default(),
-            t_err.join().unwrap_or_default(),
-        );
-        let Some(status) = status else {
+        })?;
+        let stderr = end.stderr;
+        let Some(status) = end.status else {
             return Err(Failure::new(
                 FailureClass::SmokeTimeout,
                 format!(
@@ -161,11 +151,7 @@ impl Checker {
                 ),
             ));
         };
-        let answer = stdout
-            .lines()
-            .rev()
-            .find(|l| l.starts_with('{'))
-            .and_then(|l| serde_json::from_str::<WorkerAnswer>(l).ok());
+        let answer = last_answer.and_then(|l| serde_json::from_str::<WorkerAnswer>(&l).ok());
         match answer {
             Some(WorkerAnswer::Ok(report)) => return Ok(report),
             Some(WorkerAnswer::Failure(mut f)) => {
@@ -193,25 +179,22 @@ pub enum WorkerAnswer {
 }
 
 fn crash_failure(status: &std::process::ExitStatus, stderr: &str) -> Failure {
-    use std::os::unix::process::ExitStatusExt;
-    let memory = stderr.contains("memory allocation") || stderr.contains("capacity overflow");
-    let why = match status.signal() {
-        _ if memory => "the reward tried to allocate too much memory".to_string(),
-        _ if stderr.contains("overflowed its stack") => {
-            "the reward overflowed the stack: unbounded recursion?".to_string()
-        }
-        Some(libc::SIGSEGV) | Some(libc::SIGBUS) => {
+    let crash = Crash::of(status, stderr);
+    let why = match crash {
+        Crash::OutOfMemory => "the reward tried to allocate too much memory".to_string(),
+        Crash::StackOverflow => "the reward overflowed the stack: unbounded recursion?".to_string(),
+        Crash::Segfault => {
             "the reward crashed the process (stack overflow: unbounded recursion?)".to_string()
         }
-        Some(libc::SIGXCPU) | Some(libc::SIGKILL) => {
+        Crash::CpuTime => {
             "the reward used up its CPU time: an endless loop or far too much work per step"
                 .to_string()
         }
-        Some(libc::SIGABRT) => "the reward aborted the process".to_string(),
-        Some(sig) => format!("the reward crashed the process (signal {sig})"),
-        None => format!("the worker exited with {status} without a verdict"),
+        Crash::Abort => "the reward aborted the process".to_string(),
+        Crash::Signal(sig) => format!("the reward crashed the process (signal {sig})"),
+        Crash::Exited => format!("the worker exited with {status} without a verdict"),
     };
-    let class = if matches!(status.signal(), Some(libc::SIGXCPU) | Some(libc::SIGKILL)) && !memory {
+    let class = if crash == Crash::CpuTime {
         FailureClass::SmokeTimeout
     } else {
         FailureClass::SmokePanic

@@ -35,6 +35,11 @@ pub enum FailureClass {
     TrainPanic,
     /// A reward call hung, or calls took far too long on average, in training.
     TrainRewardSlow,
+    /// The training job was cancelled or pre-empted before it finished (by a person or by the
+    /// cluster's scheduler).
+    TrainCancelled,
+    /// The LLM gave no reply for this sample (every retry failed).
+    Llm,
 }
 
 impl FailureClass {
@@ -55,7 +60,15 @@ impl FailureClass {
             FailureClass::TrainNonFinite => "train_non_finite",
             FailureClass::TrainPanic => "train_panic",
             FailureClass::TrainRewardSlow => "train_reward_slow",
+            FailureClass::TrainCancelled => "train_cancelled",
+            FailureClass::Llm => "llm",
         }
+    }
+}
+
+impl std::fmt::Display for FailureClass {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

@@ -12,6 +12,7 @@
 #![warn(missing_docs)]
 
 mod check;
+pub mod child;
 mod compile;
 mod extract;
 mod failure;

@@ -52,6 +52,23 @@ pub fn apply_limits(cmd: &mut Command, limits: Limits) {
     }
 }
 
+/// Makes `cmd` (a trusted child: no limits, its environment kept) lead its own process group and
+/// die with the thread that starts it, so a kill of the group or of the orchestrator ends it and
+/// everything under it.
+pub fn tie_to_parent(cmd: &mut Command) {
+    cmd.process_group(0);
+    // SAFETY: the closure runs in the forked child before exec and only calls prctl, which is
+    // async-signal-safe; it allocates nothing.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
 /// [`apply_limits`] plus the worker's own user, mount, PID, network and IPC namespaces, with the
 /// filesystem view of [`MountPlan`] for a worker running `exe` under `fs`: no network interface
 /// but loopback (down), no System V IPC shared with the host, no other process visible, an
@@ -490,4 +507,17 @@ pub fn restrict_syscalls() -> Result<(), String> {
         seccompiler::apply_filter_all_threads(prog).map_err(|e| format!("seccomp: {e}"))?;
     }
     Ok(())
+}
+
+/// CPU time (user + system) this process has used \[s\], all threads (a sandboxed worker may
+/// have no `/proc`).
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: a zeroed rusage is a valid value of this plain C struct.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage writes into the struct it is given.
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return 0.0;
+    }
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    secs(u.ru_utime) + secs(u.ru_stime)
 }

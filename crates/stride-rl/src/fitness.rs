@@ -20,7 +20,7 @@ pub fn episode_success(ep: &EpisodeSummary, episode_length: f64, target_speed: f
 }
 
 /// Aggregate over episodes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitnessStats {
     /// Episodes counted.
     pub episodes: usize,

@@ -35,6 +35,7 @@ mod error;
 mod eval;
 pub mod fitness;
 mod gae;
+pub mod logs;
 pub mod loss;
 pub mod mlp;
 mod normalizer;
@@ -51,6 +52,7 @@ pub use curriculum::{Curriculum, CurriculumConfig};
 pub use error::RlError;
 pub use eval::{EvalConfig, EvalResult, evaluate, policy_model};
 pub use gae::compute_gae;
+pub use logs::{EventWriter, JsonlWriter, LogError, METRICS_FILE, TrainLogs};
 pub use normalizer::Normalizer;
 pub use onnx::{
     ONNX_INPUT, ONNX_IR_VERSION, ONNX_OPSET, ONNX_OUTPUT, export_onnx, onnx_metadata, onnx_model,

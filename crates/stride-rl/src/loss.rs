@@ -56,7 +56,7 @@ impl Minibatch {
 }
 
 /// Loss values and diagnostics of one minibatch (means over its rows).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct LossStats {
     /// Clipped surrogate loss.
     pub policy_loss: f64,

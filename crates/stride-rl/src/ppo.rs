@@ -2,7 +2,7 @@
 //! clipping → Adam → KL-adaptive learning rate. Reads top to bottom like CleanRL's loop.
 
 use rand::seq::SliceRandom;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::adam::{Adam, clip_grad_norm};
 use crate::config::{LrSchedule, PpoConfig};
@@ -64,7 +64,7 @@ impl RolloutBuffer {
 }
 
 /// Diagnostics of one update (means over its minibatches).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct UpdateStats {
     /// Loss terms and KLs.
     #[serde(flatten)]

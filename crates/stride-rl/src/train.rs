@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use stride_reward::{Progress, Reward, Terms};
 use stride_robot::RobotSpec;
 use stride_sim::{EpisodeSummary, SimConfig, SimModel, VecEnv};
@@ -24,8 +24,9 @@ use crate::normalizer::Normalizer;
 use crate::policy::{ActorCritic, CpuPolicy};
 use crate::ppo::{Ppo, RolloutBuffer, UpdateStats};
 
-/// What one iteration did, as logged to metrics.jsonl and TensorBoard.
-#[derive(Debug, Clone, Serialize)]
+/// What one iteration did, as logged to metrics.jsonl and TensorBoard, and read back from them
+/// with this same type (every field required: a renamed field is an error, never a silent 0).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct IterationMetrics {
     /// Iteration (0-based).
     pub iteration: u64,
@@ -57,7 +58,6 @@ pub struct IterationMetrics {
     pub terrain_level: f64,
     /// Pearson correlation between the trained reward and the built-in human reward over this
     /// iteration's steps (only with `human_reference`).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub human_corr: Option<f64>,
 }
 

@@ -12,6 +12,7 @@ use stride_llm::{
 };
 
 use crate::error::SearchError;
+use crate::exec::ExecutorConfig;
 
 /// Everything a run needs, as written in its config file and saved in the run directory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -61,6 +62,8 @@ pub struct RunConfig {
     pub budget: BudgetConfig,
     /// What to do where the kernel lacks a sandbox layer.
     pub sandbox: SandboxConfig,
+    /// Where trainings run.
+    pub executor: ExecutorConfig,
 }
 
 /// `[sandbox]`: the worker sandbox's settings.
@@ -118,6 +121,7 @@ impl Default for RunConfig {
             llm: LlmConfig::default(),
             budget: BudgetConfig::default(),
             sandbox: SandboxConfig::default(),
+            executor: ExecutorConfig::default(),
         }
     }
 }

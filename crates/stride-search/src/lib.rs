@@ -12,22 +12,30 @@
 //! again for recorded replies.
 #![warn(missing_docs)]
 
+mod candidate;
 mod config;
 mod error;
 mod estimate;
 mod events;
+pub mod exec;
 pub mod feedback;
+pub mod job;
 mod search;
 mod store;
 mod summary;
 pub mod worker;
 
+pub use candidate::{
+    CandidateId, CandidateKind, CandidateRecord, Outcome, Status, TrainingSummary,
+};
 pub use config::{BudgetConfig, LlmConfig, MissingLayers, RunConfig, SandboxConfig};
 pub use error::SearchError;
 pub use estimate::{Estimate, estimate};
 pub use events::{Event, IterationReport, Quiet, SearchObserver};
-pub use search::{CONFIG_FILE, resume, run};
-pub use store::{CandidateRecord, STORE_FILE, Status, Store};
+pub use exec::{Executor, ExecutorConfig, ExecutorKind, JobEnd, JobHandle, JobState};
+pub use job::{JobOutcome, JobSpec, run_job};
+pub use search::{CONFIG_FILE, CheckCandidate, Services, resume, resume_with, run, run_with};
+pub use store::{STORE_FILE, Store};
 pub use summary::{
     Best, CandidateSummary, FinalSummary, IterationSummary, LlmUse, Scores, Summary, TerrainResult,
 };

@@ -23,27 +23,62 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use stride_llm::{ChatBackend, Message, Method, Task, Templates};
-use stride_reward::Checker;
+use stride_reward::{Checker, Verdict};
 use stride_rl::TrainConfig;
 use stride_robot::RobotSpec;
-use stride_sim::SimConfig;
+use stride_sim::{SimConfig, TerrainKind};
 
+use crate::candidate::{CandidateKind, CandidateRecord, Outcome, Status};
 use crate::config::RunConfig;
 use crate::error::{SearchError, io};
 use crate::events::{Event, SearchObserver};
+use crate::exec::Executor;
 use crate::feedback::FailedCandidate;
-use crate::store::{CandidateRecord, Status, Store};
+use crate::store::Store;
 use crate::summary::{Summary, best_of, better};
 use setup::absolutise;
+
+/// Checks a candidate's source before it is trained: validate, compile, smoke test.
+pub trait CheckCandidate: Send + Sync {
+    /// The verdict on `source` for `spec`.
+    fn check_source(&self, source: &str, spec: &RobotSpec) -> Verdict;
+}
+
+impl CheckCandidate for Checker {
+    fn check_source(&self, source: &str, spec: &RobotSpec) -> Verdict {
+        Checker::check_source(self, source, spec)
+    }
+}
+
+/// What a run uses to check and train candidates. [`run`] and [`resume`] build them from the
+/// run's settings; a test gives its own.
+pub struct Services {
+    /// Where trainings run.
+    pub executor: Box<dyn Executor>,
+    /// How candidates are checked.
+    pub checker: Box<dyn CheckCandidate>,
+}
 
 /// The run's resolved settings inside its directory.
 pub const CONFIG_FILE: &str = "run.toml";
 
-/// Starts a new run in `dir` (which must not hold one) and runs it to the end.
+/// Starts a new run in `dir` (which must not hold one) and runs it to the end; `worker_exe` is
+/// the `stride` binary its workers run.
 pub fn run(
+    cfg: RunConfig,
+    dir: &Path,
+    worker_exe: &Path,
+    observer: &dyn SearchObserver,
+) -> Result<Summary, SearchError> {
+    run_with(cfg, dir, worker_exe, None, observer)
+}
+
+/// [`run`] with the given services instead of those the settings name.
+pub fn run_with(
     mut cfg: RunConfig,
     dir: &Path,
     worker_exe: &Path,
+    services: Option<Services>,
     observer: &dyn SearchObserver,
 ) -> Result<Summary, SearchError> {
     cfg.validate()?;
@@ -63,7 +98,7 @@ pub fn run(
         reason: e.to_string(),
     })?;
     // Every setting is checked before the run directory is made.
-    let runner = Runner::new(cfg, dir, worker_exe, observer)?;
+    let runner = Runner::new(cfg, dir, worker_exe, services, observer)?;
     let path = dir.join(CONFIG_FILE);
     std::fs::write(&path, text).map_err(io(&path))?;
     runner.go()
@@ -75,6 +110,16 @@ pub fn resume(
     worker_exe: &Path,
     observer: &dyn SearchObserver,
 ) -> Result<Summary, SearchError> {
+    resume_with(dir, worker_exe, None, observer)
+}
+
+/// [`resume`] with the given services instead of those the settings name.
+pub fn resume_with(
+    dir: &Path,
+    worker_exe: &Path,
+    services: Option<Services>,
+    observer: &dyn SearchObserver,
+) -> Result<Summary, SearchError> {
     let path = dir.join(CONFIG_FILE);
     if !path.exists() {
         return Err(SearchError::Config {
@@ -84,7 +129,7 @@ pub fn resume(
     }
     let cfg = RunConfig::load(&path)?;
     cfg.validate()?;
-    Runner::new(cfg, dir, worker_exe, observer)?.go()
+    Runner::new(cfg, dir, worker_exe, services, observer)?.go()
 }
 
 /// Runs `f` on every item, at most `jobs` at a time; results in item order.
@@ -129,11 +174,12 @@ struct Runner<'a> {
     templates: Templates,
     backend: Box<dyn ChatBackend>,
     store: Store,
-    checker: Checker,
+    checker: Box<dyn CheckCandidate>,
+    executor: Box<dyn Executor>,
     worker_exe: PathBuf,
     train: TrainConfig,
     sim: SimConfig,
-    terrains: Vec<String>,
+    terrains: Vec<TerrainKind>,
     human: Option<String>,
     observer: &'a dyn SearchObserver,
     started: Instant,
@@ -143,41 +189,42 @@ struct Runner<'a> {
 
 impl Runner<'_> {
     fn go(self) -> Result<Summary, SearchError> {
-        self.check_sandbox()?;
-        if self.store.meta("estimate_s")?.is_none() {
-            let mut sim = self.sim.clone();
-            sim.terrain.kind = self.terrains[0]
-                .parse()
-                .map_err(|e: stride_sim::SimError| SearchError::Setup(e.to_string()))?;
-            let e = crate::estimate::estimate(
-                &self.cfg,
-                &self.spec,
-                &sim,
-                &self.train,
-                self.terrains.len(),
-                &self.dir.join(".probe"),
-            )?;
-            self.store
-                .set_meta("estimate_s", &format!("{}", e.total_s))?;
-            self.observer.event(&Event::Estimate(&e));
+        self.executor.prepare()?;
+        // The sandbox and the speed are this machine's: measured only where the jobs run here.
+        if self.executor.runs_here() {
+            self.check_sandbox()?;
+            if self.store.meta("estimate_s")?.is_none() {
+                let mut sim = self.sim.clone();
+                sim.terrain.kind = self.terrains[0];
+                let e = crate::estimate::estimate(
+                    &self.cfg,
+                    &self.spec,
+                    &sim,
+                    &self.train,
+                    self.terrains.len(),
+                    &self.dir.join(".probe"),
+                )?;
+                self.store
+                    .set_meta("estimate_s", &format!("{}", e.total_s))?;
+                self.observer.event(&Event::Estimate(&e));
+            }
         }
         for t in self.terrains.clone() {
-            self.terrain(&t)?;
+            self.terrain(t)?;
         }
         self.write_summary(Some("done"), true)
     }
 
-    fn terrain(&self, t: &str) -> Result<(), SearchError> {
+    fn terrain(&self, t: TerrainKind) -> Result<(), SearchError> {
         if self.cfg.budget.baselines {
             self.stage(t, "baselines (human and sparse rewards)".into())?;
-            let kinds = [
-                ("human", stride_reward::HUMAN.source()),
-                ("sparse", stride_reward::SPARSE.source()),
-            ];
-            let done = parallel(self.cfg.jobs as usize, &kinds, |(k, src)| {
-                self.fixed_candidate(t, k, src)
-            });
-            done.into_iter().collect::<Result<Vec<_>, _>>()?;
+            self.fixed_candidates(
+                t,
+                &[
+                    (CandidateKind::Human, stride_reward::HUMAN.source()),
+                    (CandidateKind::Sparse, stride_reward::SPARSE.source()),
+                ],
+            )?;
         }
         // `best` is the global best (reported, trained in the final stage); `bases` are what the
         // next iteration revises: the global best for STRIDE, the iteration's best for Eureka
@@ -188,8 +235,10 @@ impl Runner<'_> {
         if let Some(p) = &self.cfg.init_reward {
             self.stage(t, "human initialisation".into())?;
             let src = std::fs::read_to_string(p).map_err(io(p))?;
-            let rec = self.fixed_candidate(t, "init", &src)?;
-            if rec.status == Status::Trained {
+            let rec = self
+                .fixed_candidates(t, &[(CandidateKind::Init, src.as_str())])?
+                .remove(0);
+            if rec.status() == Status::Trained {
                 self.reflect(t, -1, 0, &rec, &[], &[])?;
                 self.report(t, -1, std::slice::from_ref(&rec), Some(&rec), 1)?;
                 best = Some(rec.clone());
@@ -197,12 +246,12 @@ impl Runner<'_> {
             }
         }
         let mut bases: Vec<CandidateRecord> = best.iter().cloned().collect();
-        for it in 0..self.cfg.iterations as i64 {
+        for it in 0..self.cfg.iterations {
             self.stage(t, format!("iteration {}/{}", it + 1, self.cfg.iterations))?;
             let base = bases
                 .iter()
                 .enumerate()
-                .map(|(m, b)| self.base_messages(t, it, m as u32, b))
+                .map(|(m, b)| self.base_messages(t, it as i64, m as u32, b))
                 .collect::<Result<Vec<_>, _>>()?;
             let base = if base.is_empty() {
                 vec![self.context().initial_messages(&self.templates)]
@@ -220,7 +269,7 @@ impl Runner<'_> {
             trained.extend(
                 records
                     .iter()
-                    .filter(|c| c.status == Status::Trained)
+                    .filter(|c| c.status() == Status::Trained)
                     .cloned(),
             );
             bases = match (self.cfg.population, self.method) {
@@ -230,17 +279,20 @@ impl Runner<'_> {
             };
             let failed: Vec<FailedCandidate> = records
                 .iter()
-                .filter(|c| matches!(c.status, Status::Rejected | Status::Failed))
-                .map(|c| FailedCandidate {
-                    id: c.id.clone(),
-                    class: c.failure_class.clone().unwrap_or_default(),
-                    message: c.message.clone(),
+                .filter_map(|c| match &c.outcome {
+                    Outcome::Rejected { class, message }
+                    | Outcome::Failed { class, message, .. } => Some(FailedCandidate {
+                        id: c.id.to_string(),
+                        class: *class,
+                        message: message.clone(),
+                    }),
+                    _ => None,
                 })
                 .collect();
             for (m, b) in bases.iter().enumerate() {
-                self.reflect(t, it, m as u32, b, &tried, &failed)?;
+                self.reflect(t, it as i64, m as u32, b, &tried, &failed)?;
             }
-            self.report(t, it, &records, best.as_ref(), bases.len())?;
+            self.report(t, it as i64, &records, best.as_ref(), bases.len())?;
             self.write_summary(None, false)?;
         }
         if self.cfg.runs > 0
@@ -253,21 +305,17 @@ impl Runner<'_> {
                     self.cfg.runs, self.cfg.budget.final_minutes
                 ),
             )?;
-            let seeds: Vec<u32> = (0..self.cfg.runs).collect();
-            let done = parallel(self.cfg.jobs as usize, &seeds, |r| {
-                self.final_training(t, b, *r)
-            });
-            done.into_iter().collect::<Result<Vec<_>, _>>()?;
+            self.final_trainings(t, b)?;
         }
         Ok(())
     }
 
-    /// One iteration: K replies, each checked and trained, failures repaired up to the cap.
-    /// Sample s continues conversation `bases[s mod len]`.
+    /// One iteration: K replies, each checked, the checked ones trained as one batch, failures
+    /// repaired up to the cap. Sample s continues conversation `bases[s mod len]`.
     fn iteration(
         &self,
-        t: &str,
-        it: i64,
+        t: TerrainKind,
+        it: u32,
         bases: &[Vec<Message>],
     ) -> Result<Vec<CandidateRecord>, SearchError> {
         let mut pending: Vec<u32> = (0..self.cfg.samples).collect();
@@ -280,25 +328,29 @@ impl Runner<'_> {
                 .iter()
                 .map(|&s| {
                     let base = &bases[s as usize % bases.len()];
-                    Ok((s, self.messages_for(t, it, s, attempt, base)?))
+                    Ok((s, self.messages_for(t, it as i64, s, attempt, base)?))
                 })
                 .collect::<Result<Vec<_>, SearchError>>()?;
-            let replies = self.ask(t, it, attempt, &places)?;
-            let records = parallel(self.cfg.jobs as usize, &replies, |(s, r)| {
-                self.llm_candidate(t, it, *s, attempt, r)
+            let replies = self.ask(t, it as i64, attempt, &places)?;
+            let checked = parallel(self.cfg.jobs as usize, &replies, |(sample, r)| {
+                let kind = CandidateKind::Llm {
+                    iteration: it,
+                    sample: *sample,
+                    attempt,
+                };
+                self.llm_candidate(t, kind, r)
             });
-            let records = records.into_iter().collect::<Result<Vec<_>, _>>()?;
+            let records = self.train_all(checked.into_iter().collect::<Result<Vec<_>, _>>()?)?;
             pending = records
                 .iter()
-                .filter(|c| c.status != Status::Trained)
-                .map(|c| c.sample)
+                .filter(|c| c.status() != Status::Trained)
+                .map(|c| c.sample())
                 .collect();
             all.extend(records);
         }
         Ok(all)
     }
 }
-
 /// The `p` best of `trained` by held fitness (ties: the earlier), best first.
 fn population(trained: &[CandidateRecord], p: usize) -> Vec<CandidateRecord> {
     let mut ranked: Vec<&CandidateRecord> = trained.iter().collect();

@@ -8,18 +8,24 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use stride_reward::FailureClass;
+use stride_rl::fitness::FitnessStats;
+
+use crate::candidate::{CandidateKind, CandidateRecord, Outcome, Status};
 use crate::error::{SearchError, io};
-use crate::store::{CandidateRecord, Status, Store};
+use crate::store::Store;
+
+mod table;
 
 /// One candidate as the summary shows it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CandidateSummary {
     /// Id (also its folder under the run directory).
     pub id: String,
-    /// `trained` or `failed` (`pending` while it is being worked on).
-    pub status: String,
-    /// Failure class when failed.
-    pub failure_class: Option<String>,
+    /// Where it is: checked (training pending), rejected, failed or trained.
+    pub status: Status,
+    /// Failure class when rejected or failed.
+    pub failure_class: Option<FailureClass>,
     /// Sample index.
     pub sample: u32,
     /// Repair attempt (0 = first reply).
@@ -44,25 +50,26 @@ pub struct CandidateSummary {
 
 impl CandidateSummary {
     fn of(c: &CandidateRecord) -> CandidateSummary {
+        let e = c.evaluation();
+        let st = c.statistics();
+        let (sample, attempt) = c.place().map_or((c.sample(), 0), |(_, s, a)| (s, a));
         CandidateSummary {
-            id: c.id.clone(),
-            status: match c.status {
-                Status::Trained => "trained",
-                Status::Failed | Status::Rejected => "failed",
-                Status::Checked => "pending",
-            }
-            .into(),
-            failure_class: c.failure_class.clone(),
-            sample: c.sample,
-            attempt: c.attempt,
-            fitness: c.fitness,
-            success_rate: c.success_rate,
-            fall_rate: c.fall_rate,
-            human_corr: c.human_corr,
-            train_s: c.train_s,
-            env_steps: c.env_steps,
-            stopped_by_time: c.stopped_by_time,
-            learning_auc: c.learning_auc,
+            id: c.id.to_string(),
+            status: c.status(),
+            failure_class: c.failure_class(),
+            sample,
+            attempt,
+            fitness: e.map(|e| e.mean_speed),
+            success_rate: e.map(|e| e.success_rate),
+            fall_rate: e.map(|e| e.fall_rate),
+            human_corr: st.and_then(|s| s.human_corr),
+            train_s: match &c.outcome {
+                Outcome::Failed { train_s, .. } => Some(*train_s),
+                _ => st.map(|s| s.train_s),
+            },
+            env_steps: st.map(|s| s.env_steps),
+            stopped_by_time: st.is_some_and(|s| s.stopped_by_time),
+            learning_auc: st.and_then(|s| s.learning_auc),
         }
     }
 }
@@ -227,7 +234,10 @@ fn human_normalised(
 /// The better of two trained candidates: higher fitness, then higher success rate, then the
 /// earlier one.
 pub fn better(a: &CandidateRecord, b: &CandidateRecord) -> bool {
-    let key = |c: &CandidateRecord| (c.fitness.unwrap_or(f64::MIN), c.success_rate.unwrap_or(0.0));
+    let key = |c: &CandidateRecord| {
+        c.evaluation()
+            .map_or((f64::MIN, 0.0), |e| (e.mean_speed, e.success_rate))
+    };
     let (ka, kb) = (key(a), key(b));
     ka.0 > kb.0 || (ka.0 == kb.0 && ka.1 > kb.1)
 }
@@ -238,7 +248,7 @@ pub fn best_of<'a>(
 ) -> Option<&'a CandidateRecord> {
     let mut best: Option<&CandidateRecord> = None;
     for c in cands {
-        if c.status == Status::Trained && best.is_none_or(|b| better(c, b)) {
+        if c.evaluation().is_some() && best.is_none_or(|b| better(c, b)) {
             best = Some(c);
         }
     }
@@ -306,22 +316,28 @@ impl Summary {
         for t in head.terrains {
             let all = store.candidates(t)?;
             let all = all.as_slice();
-            let of_kind = |k: &'static str| all.iter().filter(move |c| c.kind == k);
+            let of_kind = |k: CandidateKind| all.iter().filter(move |c| c.kind == k);
+            let llm = || {
+                all.iter()
+                    .filter(|c| matches!(c.kind, CandidateKind::Llm { .. }))
+            };
             let mut base = BTreeMap::new();
-            for k in ["human", "sparse"] {
+            for (name, k) in [
+                ("human", CandidateKind::Human),
+                ("sparse", CandidateKind::Sparse),
+            ] {
                 if let Some(c) = of_kind(k).next() {
-                    base.insert(k.to_string(), CandidateSummary::of(c));
+                    base.insert(name.to_string(), CandidateSummary::of(c));
                 }
             }
-            let searched: Vec<&CandidateRecord> = all
-                .iter()
-                .filter(|c| c.kind == "llm" || c.kind == "init")
-                .collect();
-            let mut best: Option<&CandidateRecord> = best_of(of_kind("init"));
+            let searched: Vec<&CandidateRecord> =
+                all.iter().filter(|c| c.kind.is_searched()).collect();
+            let mut best: Option<&CandidateRecord> = best_of(of_kind(CandidateKind::Init));
             let mut table = Vec::new();
-            for it in 0..head.iterations as i64 {
-                let cands: Vec<&CandidateRecord> =
-                    of_kind("llm").filter(|c| c.iteration == it).collect();
+            for it in 0..head.iterations {
+                let cands: Vec<&CandidateRecord> = llm()
+                    .filter(|c| c.place().is_some_and(|(i, _, _)| i == it))
+                    .collect();
                 if cands.is_empty() {
                     continue;
                 }
@@ -334,37 +350,40 @@ impl Summary {
                     .map(|k| {
                         let last = cands
                             .iter()
-                            .filter(|c| c.sample == k)
-                            .max_by_key(|c| c.attempt)?;
-                        (last.status == Status::Trained)
-                            .then_some(last.success_rate)
-                            .flatten()
+                            .filter_map(|c| c.place().map(|p| (p, c)))
+                            .filter(|((_, s, _), _)| *s == k)
+                            .max_by_key(|((_, _, a), _)| *a)?;
+                        last.1.success_rate()
                     })
                     .collect();
                 table.push(row);
                 s.iterations.push(IterationSummary {
                     terrain: t.clone(),
-                    iteration: it,
+                    iteration: it as i64,
                     candidates: cands.iter().map(|c| CandidateSummary::of(c)).collect(),
-                    best_so_far: best.map(|b| Best {
-                        id: b.id.clone(),
-                        fitness: b.fitness.unwrap_or(0.0),
-                        success_rate: b.success_rate.unwrap_or(0.0),
+                    best_so_far: best.and_then(|b| {
+                        let e = b.evaluation()?;
+                        Some(Best {
+                            id: b.id.to_string(),
+                            fitness: e.mean_speed,
+                            success_rate: e.success_rate,
+                        })
                     }),
                 });
             }
-            let finals: Vec<&CandidateRecord> = of_kind("final").collect();
+            let finals: Vec<&CandidateRecord> = all
+                .iter()
+                .filter(|c| matches!(c.kind, CandidateKind::Final { .. }))
+                .collect();
             if !finals.is_empty() {
-                let trained: Vec<&&CandidateRecord> = finals
-                    .iter()
-                    .filter(|c| c.status == Status::Trained)
-                    .collect();
-                let fit: Vec<f64> = trained.iter().filter_map(|c| c.fitness).collect();
-                let suc: Vec<f64> = trained.iter().filter_map(|c| c.success_rate).collect();
-                let mut per: BTreeMap<String, Vec<crate::feedback::Evaluation>> = BTreeMap::new();
-                for c in &trained {
-                    for (terrain, e) in store.evaluations(&c.id)? {
-                        per.entry(terrain).or_default().push(e);
+                let evals: Vec<&FitnessStats> =
+                    finals.iter().filter_map(|c| c.evaluation()).collect();
+                let fit: Vec<f64> = evals.iter().map(|e| e.mean_speed).collect();
+                let suc: Vec<f64> = evals.iter().map(|e| e.success_rate).collect();
+                let mut per: BTreeMap<String, Vec<FitnessStats>> = BTreeMap::new();
+                for c in &finals {
+                    for (terrain, e) in c.terrain_evaluations() {
+                        per.entry(terrain.name().to_string()).or_default().push(*e);
                     }
                 }
                 let per_terrain = per
@@ -384,7 +403,7 @@ impl Summary {
                 s.final_stage.insert(
                     t.clone(),
                     FinalSummary {
-                        reward: best.map(|b| b.id.clone()),
+                        reward: best.map(|b| b.id.to_string()),
                         seeds: finals.iter().map(|c| CandidateSummary::of(c)).collect(),
                         mean_fitness: mean(&fit),
                         mean_success_rate: mean(&suc),
@@ -393,34 +412,41 @@ impl Summary {
                     },
                 );
             }
-            let llm: Vec<&CandidateRecord> =
-                of_kind("llm").filter(|c| c.status.is_final()).collect();
-            let trained_llm = llm.iter().filter(|c| c.status == Status::Trained).count();
+            let decided: Vec<&CandidateRecord> = llm().filter(|c| c.status().is_final()).collect();
+            let trained_llm = decided
+                .iter()
+                .filter(|c| c.status() == Status::Trained)
+                .count();
             let fitness_of = |k: &str| base.get(k).and_then(|c: &CandidateSummary| c.fitness);
-            let best_fitness = best.and_then(|b| b.fitness);
+            let best_fitness = best.and_then(|b| b.fitness());
             let (hns, hns_note) =
                 human_normalised(best_fitness, fitness_of("human"), fitness_of("sparse"));
-            let corrs: Vec<f64> = searched.iter().filter_map(|c| c.human_corr).collect();
+            let corrs: Vec<f64> = searched
+                .iter()
+                .filter_map(|c| c.statistics()?.human_corr)
+                .collect();
+            let cut = all
+                .iter()
+                .filter(|c| c.statistics().is_some_and(|s| s.stopped_by_time))
+                .count();
             s.scores.insert(
                 t.clone(),
                 Scores {
                     max_success_score: searched
                         .iter()
-                        .filter(|c| c.status == Status::Trained)
-                        .filter_map(|c| c.success_rate)
+                        .filter_map(|c| c.success_rate())
                         .reduce(f64::max),
                     best_fitness,
-                    code_success_rate: (!llm.is_empty())
-                        .then(|| trained_llm as f64 / llm.len() as f64),
+                    code_success_rate: (!decided.is_empty())
+                        .then(|| trained_llm as f64 / decided.len() as f64),
                     human_normalised_score: hns,
                     human_normalised_note: hns_note,
-                    candidate_steps: of_kind("llm").filter_map(|c| c.env_steps).max(),
-                    stopped_by_time: all.iter().filter(|c| c.stopped_by_time).count(),
+                    candidate_steps: llm().filter_map(|c| Some(c.statistics()?.env_steps)).max(),
+                    stopped_by_time: cut,
                     success_table: table,
                     mean_human_corr: mean(&corrs),
                 },
             );
-            let cut = all.iter().filter(|c| c.stopped_by_time).count();
             if cut > 0 {
                 s.caveats.push(format!(
                     "{t}: {cut} training(s) were stopped by the wall-time guard before their step budget, so this run's results depend on the machine's speed; raise budget.candidate_minutes / budget.final_minutes"
@@ -453,105 +479,5 @@ impl Summary {
             path,
             reason: format!("not a stride summary: {e}"),
         })
-    }
-
-    /// The summary as a table for the terminal.
-    pub fn table(&self) -> String {
-        let pct = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{:.0}%", 100.0 * x));
-        let num = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.3}"));
-        let mut out = format!(
-            "stride run — method {}, backend {}, task {}, {:.1} min\n",
-            self.method,
-            self.backend,
-            self.task,
-            self.elapsed_s / 60.0
-        );
-        for t in &self.terrains {
-            out.push_str(&format!("\n[{t}]\n"));
-            out.push_str(
-                "iter | candidates: fitness m/s (held success)            | best so far\n",
-            );
-            for it in self.iterations.iter().filter(|i| &i.terrain == t) {
-                let cells: Vec<String> = it
-                    .candidates
-                    .iter()
-                    .map(|c| match c.status.as_str() {
-                        "trained" => format!("{} ({})", num(c.fitness), pct(c.success_rate)),
-                        _ => format!("✗{}", c.failure_class.as_deref().unwrap_or("?")),
-                    })
-                    .collect();
-                let best = it.best_so_far.as_ref().map_or("—".into(), |b| {
-                    format!(
-                        "{:.3} m/s ({}) {}",
-                        b.fitness,
-                        pct(Some(b.success_rate)),
-                        b.id
-                    )
-                });
-                out.push_str(&format!(
-                    "{:>4} | {:<48} | {best}\n",
-                    it.iteration,
-                    cells.join("  ")
-                ));
-            }
-            if let Some(b) = self.baselines.get(t) {
-                for (k, c) in b {
-                    out.push_str(&format!(
-                        "baseline {k}: fitness {} m/s, success {}\n",
-                        num(c.fitness),
-                        pct(c.success_rate)
-                    ));
-                }
-            }
-            if let Some(sc) = self.scores.get(t) {
-                let at = sc
-                    .candidate_steps
-                    .map_or(String::new(), |n| format!(" at {} k steps", n / 1000));
-                out.push_str(&format!(
-                    "max success score {}{at} | best fitness {} m/s | code success rate {} | human-normalised score {} | mean corr. with human reward {}\n",
-                    pct(sc.max_success_score),
-                    num(sc.best_fitness),
-                    pct(sc.code_success_rate),
-                    num(sc.human_normalised_score),
-                    num(sc.mean_human_corr)
-                ));
-                if let Some(n) = &sc.human_normalised_note {
-                    out.push_str(&format!("  (human-normalised score: {n})\n"));
-                }
-            }
-            if let Some(f) = self.final_stage.get(t) {
-                out.push_str(&format!(
-                    "final ({} seed(s), reward {}): fitness {} m/s, success {} (best seed {})\n",
-                    f.seeds.len(),
-                    f.reward.as_deref().unwrap_or("—"),
-                    num(f.mean_fitness),
-                    pct(f.mean_success_rate),
-                    pct(f.max_success_rate)
-                ));
-                for (k, r) in &f.per_terrain {
-                    out.push_str(&format!(
-                        "  final policy on {k}: fitness {:.3} m/s, success {}, falls {}\n",
-                        r.mean_fitness,
-                        pct(Some(r.mean_success_rate)),
-                        pct(Some(r.mean_fall_rate))
-                    ));
-                }
-            }
-        }
-        for c in &self.caveats {
-            out.push_str(&format!("\nnote: {c}"));
-        }
-        if !self.caveats.is_empty() {
-            out.push('\n');
-        }
-        out.push_str(&format!(
-            "\nLLM: {} replies, {} + {} tokens, ${:.4}\nrun directory: {}\n",
-            self.llm.replies,
-            self.llm.input_tokens,
-            self.llm.output_tokens,
-            self.llm.cost_usd,
-            self.run_dir.display()
-        ));
-        out
     }
 }

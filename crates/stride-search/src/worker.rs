@@ -1,15 +1,17 @@
-//! Training one reward in a sandboxed worker process (`stride worker train --job FILE`): the job
-//! file in, JSON lines of progress on stdout, `result.json` out, and how the process ended
-//! classified into the failure taxonomy when it did not write a result.
+//! Training one reward in a sandboxed worker process (`stride worker train --job FILE`), both
+//! sides: [`run_training`] starts it and classifies how it ended when it wrote no result, and
+//! [`trainer::train_worker`] is the worker itself. The job file goes in, JSON lines of progress
+//! come out on stdout, and `result.json` is written at the end.
 
-use std::io::{BufRead, BufReader, Read};
-use std::os::unix::process::ExitStatusExt;
+pub mod trainer;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
-use stride_reward::sandbox::{FsPolicy, Limits, isolate_worker, real_path, wait_with_deadline};
+use stride_reward::child::{Crash, run_child, stderr_tail};
+use stride_reward::sandbox::{FsPolicy, Limits, isolate_worker, real_path};
 use stride_reward::{Compiler, Failure, FailureClass};
 use stride_rl::{TrainConfig, TrainSummary};
 use stride_robot::RobotSpec;
@@ -74,7 +76,7 @@ pub enum TrainResult {
 }
 
 /// The parts of a [`TrainSummary`] the orchestrator needs.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Trained {
     /// Iterations run.
     pub iterations: u64,
@@ -121,44 +123,6 @@ pub fn train_limits(job: &WorkerJob) -> Limits {
     }
 }
 
-/// Longest progress line the orchestrator keeps \[bytes\]; a real one is about 2 KiB.
-pub const MAX_LINE_BYTES: u64 = 64 * 1024;
-
-/// The next line of a worker's output, cut at [`MAX_LINE_BYTES`] (the rest of an overlong line is
-/// read and dropped), so a worker flooding its stdout cannot make the orchestrator hold more than
-/// one bounded line; `None` at the end.
-pub fn bounded_line(r: &mut impl BufRead) -> Option<String> {
-    let mut buf = Vec::new();
-    let n = r
-        .by_ref()
-        .take(MAX_LINE_BYTES)
-        .read_until(b'\n', &mut buf)
-        .ok()?;
-    if n == 0 {
-        return None;
-    }
-    if !buf.ends_with(b"\n") && n as u64 == MAX_LINE_BYTES {
-        // Skip the rest of the overlong line, a chunk at a time.
-        loop {
-            let chunk = r.fill_buf().ok()?;
-            if chunk.is_empty() {
-                break;
-            }
-            match chunk.iter().position(|&b| b == b'\n') {
-                Some(i) => {
-                    r.consume(i + 1);
-                    break;
-                }
-                None => {
-                    let len = chunk.len();
-                    r.consume(len);
-                }
-            }
-        }
-    }
-    Some(String::from_utf8_lossy(&buf).trim_end().to_string())
-}
-
 /// Runs `job` in a worker (`worker_exe worker train --job out/job.json`), calling `on_line` with
 /// each progress line (one JSON object per training iteration). The candidate is compiled here
 /// (from `compiler`'s cache when it was checked before). Returns how training ended; the outer
@@ -169,6 +133,7 @@ pub fn run_training(
     spec: &RobotSpec,
     job: &WorkerJob,
     on_line: &mut dyn FnMut(&str),
+    cancelled: &dyn Fn() -> bool,
 ) -> std::io::Result<Result<Trained, Failure>> {
     std::fs::create_dir_all(&job.out)?;
     let result_path = job.out.join("result.json");
@@ -200,57 +165,19 @@ pub fn run_training(
     let mut cmd = Command::new(worker_exe);
     cmd.args(["worker", "train", "--job"])
         .arg(&job_path)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+        .stdin(Stdio::null());
     isolate_worker(&mut cmd, limits.clone(), worker_exe, &launch.fs_policy());
-    let mut child = cmd.spawn()?;
-    let stdout = child.stdout.take().expect("stdout is piped");
-    let stderr = child.stderr.take().expect("stderr is piped");
-    let errors = std::thread::spawn(move || {
-        let mut s = String::new();
-        let _ = stderr.take(64 * 1024).read_to_string(&mut s);
-        s
-    });
-    // The progress lines are read on this thread, which also owns the child: a worker dies with
-    // the thread that started it (PR_SET_PDEATHSIG), so that thread must outlive it.
-    let (tx, rx) = std::sync::mpsc::channel::<String>();
-    let reader = std::thread::spawn(move || {
-        let mut r = BufReader::new(stdout);
-        while let Some(line) = bounded_line(&mut r) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let deadline = std::time::Instant::now() + limits.wall;
-    let mut status = None;
-    loop {
-        while let Ok(line) = rx.try_recv() {
-            on_line(&line);
-        }
-        if let Some(st) = child.try_wait()? {
-            status = Some(st);
-            break;
-        }
-        if std::time::Instant::now() >= deadline {
-            // Kills the process group and reaps the child.
-            let _ = wait_with_deadline(&mut child, Duration::ZERO);
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let _ = reader.join();
-    for line in rx.try_iter() {
-        on_line(&line);
-    }
-    let stderr = errors.join().unwrap_or_default();
+    let end = run_child(&mut cmd, limits.wall, on_line, cancelled)?;
     let result = std::fs::read(&result_path)
         .ok()
         .and_then(|b| serde_json::from_slice::<TrainResult>(&b).ok());
-    let failure = match (status, result) {
+    let failure = match (end.status, result) {
         (Some(_), Some(TrainResult::Trained { summary })) => return Ok(Ok(summary)),
         (Some(_), Some(TrainResult::Failed { failure })) => failure,
+        (None, _) if end.cancelled => Failure::new(
+            FailureClass::TrainCancelled,
+            "training was cancelled before it finished",
+        ),
         (None, _) => Failure::new(
             FailureClass::TrainTimedOut,
             format!(
@@ -258,20 +185,18 @@ pub fn run_training(
                 limits.wall.as_secs()
             ),
         ),
-        (Some(st), None) => {
-            if stderr.contains("memory allocation") || stderr.contains("capacity overflow") {
+        (Some(st), None) => match Crash::of(&st, &end.stderr) {
+            Crash::OutOfMemory => {
                 Failure::new(FailureClass::TrainOutOfMemory, "training ran out of memory")
-            } else {
-                let how = st
-                    .signal()
-                    .map_or(format!("{st}"), |s| format!("signal {s}"));
-                let tail: String = stderr.lines().rev().take(3).collect::<Vec<_>>().join(" | ");
-                Failure::new(
-                    FailureClass::TrainCrashed,
-                    format!("the training worker crashed ({how}): {tail}"),
-                )
             }
-        }
+            _ => Failure::new(
+                FailureClass::TrainCrashed,
+                format!(
+                    "the training worker crashed ({st}): {}",
+                    stderr_tail(&end.stderr, 3)
+                ),
+            ),
+        },
     };
     record_failure(&result_path, failure)
 }
@@ -286,19 +211,4 @@ fn record_failure(
     };
     std::fs::write(result_path, serde_json::to_vec_pretty(&failed)?)?;
     Ok(Err(failure))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn an_overlong_line_is_cut_and_the_next_line_survives() {
-        let mut text = vec![b'x'; 10 * MAX_LINE_BYTES as usize];
-        text.extend_from_slice(b"\n{\"progress\":0.5}\n");
-        let mut r = std::io::BufReader::new(&text[..]);
-        assert_eq!(bounded_line(&mut r).unwrap().len(), MAX_LINE_BYTES as usize);
-        assert_eq!(bounded_line(&mut r).unwrap(), "{\"progress\":0.5}");
-        assert!(bounded_line(&mut r).is_none());
-    }
 }

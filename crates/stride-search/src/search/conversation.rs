@@ -4,11 +4,22 @@
 
 use stride_llm::{ChatReply, ChatRequest, Context, Message, Role, TrainingFacts, Turn};
 
-use super::pipeline::candidate_id;
+use stride_sim::TerrainKind;
+
 use super::{Runner, parallel, write};
+use crate::candidate::{CandidateId, CandidateKind, CandidateRecord};
 use crate::error::SearchError;
 use crate::events::Event;
-use crate::store::CandidateRecord;
+
+/// The id of an LLM reply's candidate.
+fn reply_id(t: TerrainKind, it: i64, sample: u32, attempt: u32) -> CandidateId {
+    let kind = CandidateKind::Llm {
+        iteration: it.max(0) as u32,
+        sample,
+        attempt,
+    };
+    CandidateId::new(t, &kind)
+}
 
 /// A sample's reply, or why the LLM gave none.
 type Answer = (u32, Result<ChatReply, String>);
@@ -38,23 +49,26 @@ impl Runner<'_> {
     /// answer and the reflection on it.
     pub(super) fn base_messages(
         &self,
-        t: &str,
+        t: TerrainKind,
         it: i64,
         member: u32,
         basis: &CandidateRecord,
     ) -> Result<Vec<Message>, SearchError> {
         let ctx = self.context();
         let mut m = ctx.initial_messages(&self.templates);
-        let Some((feedback, human)) = self.store.feedback(t, it - 1, member)? else {
+        let Some((feedback, human)) = self.store.feedback(t.name(), it - 1, member)? else {
             return Ok(m);
         };
-        let answer = match (
-            basis.kind.as_str(),
-            self.store
-                .reply(t, basis.iteration, basis.sample, basis.attempt)?,
-        ) {
-            ("llm", Some(r)) => r.reply.text,
-            _ => fenced(basis.source.as_deref().unwrap_or("")),
+        let recorded = match basis.place() {
+            Some((iteration, sample, attempt)) => {
+                self.store
+                    .reply(t.name(), iteration as i64, sample, attempt)?
+            }
+            None => None,
+        };
+        let answer = match recorded {
+            Some(r) => r.reply.text,
+            None => fenced(basis.source.as_deref().unwrap_or("")),
         };
         m.push(Message::new(Role::Assistant, answer));
         m.push(ctx.reflection_message(&self.templates, &feedback, human.as_deref()));
@@ -64,7 +78,7 @@ impl Runner<'_> {
     /// The conversation of a repair: the previous attempt's conversation, its reply, its error.
     pub(super) fn messages_for(
         &self,
-        t: &str,
+        t: TerrainKind,
         it: i64,
         sample: u32,
         attempt: u32,
@@ -74,18 +88,18 @@ impl Runner<'_> {
             return Ok(base.to_vec());
         }
         let mut m = self.messages_for(t, it, sample, attempt - 1, base)?;
-        let prev = self.store.reply(t, it, sample, attempt - 1)?;
+        let prev = self.store.reply(t.name(), it, sample, attempt - 1)?;
         let failed = self
             .store
-            .candidate(&candidate_id(t, it, sample, attempt - 1))?;
+            .candidate(reply_id(t, it, sample, attempt - 1).as_str())?;
         if let (Some(r), Some(c)) = (prev, failed) {
             m.push(Message::new(Role::Assistant, r.reply.text));
             m.push(Message::new(
                 Role::User,
                 format!(
                     "The reward function above failed ({}): {}\nFix it and write the complete reward function again. {}",
-                    c.failure_class.as_deref().unwrap_or("error"),
-                    c.message.trim(),
+                    c.failure_class().map_or("error", |f| f.name()),
+                    c.message().trim(),
                     self.templates.code_tip.trim()
                 ),
             ));
@@ -106,25 +120,25 @@ impl Runner<'_> {
     /// asked in parallel (bounded by `llm.concurrency`) and recorded at once.
     pub(super) fn ask(
         &self,
-        t: &str,
+        t: TerrainKind,
         it: i64,
         attempt: u32,
         places: &[(u32, Vec<Message>)],
     ) -> Result<Vec<Answer>, SearchError> {
         let answers = parallel(self.cfg.llm.concurrency, places, |(sample, messages)| {
-            let id = candidate_id(t, it, *sample, attempt);
-            if let Some(r) = self.store.reply(t, it, *sample, attempt)? {
+            let id = reply_id(t, it, *sample, attempt);
+            if let Some(r) = self.store.reply(t.name(), it, *sample, attempt)? {
                 return Ok((*sample, Ok(r.reply)));
             }
             self.observer.event(&Event::Candidate {
-                id: &id,
+                id: id.as_str(),
                 state: "asking",
                 detail: self.backend.label(),
             });
             let req = self.request(
                 messages.clone(),
                 Turn {
-                    terrain: t.to_string(),
+                    terrain: t.name().to_string(),
                     iteration: it,
                     sample: *sample,
                     attempt,
@@ -134,11 +148,11 @@ impl Runner<'_> {
             match self.backend.complete_sample(&req, *sample as usize) {
                 Ok(reply) => {
                     let msgs = serde_json::to_string_pretty(&req.messages).unwrap_or_default();
-                    let dir = self.dir.join(&id);
+                    let dir = self.dir.join(id.as_str());
                     write(&dir.join("prompt.json"), msgs.as_bytes())?;
                     write(&dir.join("reply.md"), reply.text.as_bytes())?;
                     self.store
-                        .put_reply(t, it, *sample, attempt, &key, &msgs, &reply)?;
+                        .put_reply(t.name(), it, *sample, attempt, &key, &msgs, &reply)?;
                     Ok((*sample, Ok(reply)))
                 }
                 Err(e) => Ok((*sample, Err(e.to_string()))),

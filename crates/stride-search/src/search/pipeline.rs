@@ -1,52 +1,36 @@
-//! The candidate pipeline: a reply's reward extracted, validated, compiled and smoke-tested, its
-//! verdict recorded, a checked candidate sent to training, and the outcome announced.
+//! The candidate pipeline before training: a reply's reward extracted, validated, compiled and
+//! smoke-tested, its verdict recorded; and the outcome of a candidate announced.
 
 use stride_llm::ChatReply;
-use stride_reward::extract_reward;
+use stride_reward::{FailureClass, extract_reward};
+use stride_sim::TerrainKind;
 
 use super::{Runner, write};
+use crate::candidate::{CandidateId, CandidateKind, CandidateRecord, Outcome, Status};
 use crate::error::SearchError;
 use crate::events::Event;
-use crate::store::{CandidateRecord, Status};
 
 impl Runner<'_> {
-    pub(super) fn record(
-        &self,
-        t: &str,
-        id: String,
-        kind: &str,
-        it: i64,
-        sample: u32,
-        attempt: u32,
-    ) -> CandidateRecord {
+    /// A new record of a candidate of `kind` on `t`, not yet checked.
+    pub(super) fn record(&self, t: TerrainKind, kind: CandidateKind) -> CandidateRecord {
+        let id = CandidateId::new(t, &kind);
         CandidateRecord {
-            dir: self.dir.join(&id),
+            dir: self.dir.join(id.as_str()),
             id,
-            terrain: t.into(),
-            iteration: it,
-            sample,
-            attempt,
-            kind: kind.into(),
-            status: Status::Rejected,
-            failure_class: None,
-            message: String::new(),
+            terrain: t,
+            kind,
             source: None,
-            fitness: None,
-            success_rate: None,
-            fall_rate: None,
-            episode_length_s: None,
-            human_corr: None,
-            train_s: None,
-            env_steps: None,
-            stopped_by_time: false,
-            learning_auc: None,
+            outcome: Outcome::Rejected {
+                class: FailureClass::Extract,
+                message: String::new(),
+            },
         }
     }
 
-    /// Extract → validate → compile → smoke test; records the verdict.
+    /// Validate → compile → smoke test; records the verdict.
     pub(super) fn check(&self, rec: &mut CandidateRecord, source: &str) -> Result<(), SearchError> {
         self.observer.event(&Event::Candidate {
-            id: &rec.id,
+            id: rec.id.as_str(),
             state: "checking",
             detail: String::new(),
         });
@@ -57,86 +41,82 @@ impl Runner<'_> {
             &rec.dir.join("verdict.json"),
             &serde_json::to_vec_pretty(&verdict).unwrap_or_default(),
         )?;
-        rec.message = verdict.message.clone();
-        if verdict.accepted {
-            rec.status = Status::Checked;
-        } else {
-            rec.status = Status::Rejected;
-            rec.failure_class = verdict.class.map(str::to_string);
-        }
+        rec.outcome = match verdict.class {
+            None => Outcome::Checked {
+                message: verdict.message,
+            },
+            Some(class) => Outcome::Rejected {
+                class,
+                message: verdict.message,
+            },
+        };
         self.store.put_candidate(rec)
     }
 
+    /// The candidate of an LLM reply, checked (or decided, when recorded before).
     pub(super) fn llm_candidate(
         &self,
-        t: &str,
-        it: i64,
-        sample: u32,
-        attempt: u32,
+        t: TerrainKind,
+        kind: CandidateKind,
         reply: &Result<ChatReply, String>,
     ) -> Result<CandidateRecord, SearchError> {
-        let id = candidate_id(t, it, sample, attempt);
-        let rec = match self.store.candidate(&id)? {
-            Some(r) if r.status.is_final() => return Ok(r),
-            Some(r) => r,
-            None => {
-                let mut rec = self.record(t, id, "llm", it, sample, attempt);
-                match reply {
-                    Err(e) => {
-                        rec.failure_class = Some("llm".into());
-                        rec.message = e.clone();
-                        self.store.put_candidate(&rec)?;
-                    }
-                    Ok(r) => match extract_reward(&r.text, r.truncated) {
-                        Err(f) => {
-                            rec.failure_class = Some(f.class.name().into());
-                            rec.message = f.message;
-                            self.store.put_candidate(&rec)?;
-                        }
-                        Ok(src) => self.check(&mut rec, &src)?,
-                    },
-                }
-                rec
+        let id = CandidateId::new(t, &kind);
+        if let Some(r) = self.store.candidate(id.as_str())? {
+            return Ok(r);
+        }
+        let mut rec = self.record(t, kind);
+        match reply {
+            Err(e) => {
+                rec.outcome = Outcome::Rejected {
+                    class: FailureClass::Llm,
+                    message: e.clone(),
+                };
+                self.store.put_candidate(&rec)?;
             }
-        };
-        self.settle(rec)
-    }
-
-    /// Trains a checked candidate; reports one that is already decided.
-    pub(super) fn settle(&self, mut rec: CandidateRecord) -> Result<CandidateRecord, SearchError> {
-        if rec.status == Status::Checked {
-            self.train_and_evaluate(&mut rec, None)?;
-        } else {
-            self.finished(&rec)?;
+            Ok(r) => match extract_reward(&r.text, r.truncated) {
+                Err(f) => {
+                    rec.outcome = Outcome::Rejected {
+                        class: f.class,
+                        message: f.message,
+                    };
+                    self.store.put_candidate(&rec)?;
+                }
+                Ok(src) => self.check(&mut rec, &src)?,
+            },
         }
         Ok(rec)
     }
 
+    /// Announces what became of a candidate and rewrites the summary.
     pub(super) fn finished(&self, rec: &CandidateRecord) -> Result<(), SearchError> {
-        let detail = match rec.status {
-            Status::Trained => format!(
-                "fitness {:.3} m/s, success {:.0}%",
-                rec.fitness.unwrap_or(0.0),
-                100.0 * rec.success_rate.unwrap_or(0.0)
+        let (state, detail) = match (&rec.outcome, rec.evaluation()) {
+            (Outcome::Trained { .. }, Some(e)) => (
+                "trained",
+                format!(
+                    "fitness {:.3} m/s, success {:.0}%",
+                    e.mean_speed,
+                    100.0 * e.success_rate
+                ),
             ),
-            _ => rec.failure_class.clone().unwrap_or_default(),
-        };
-        let state = match rec.status {
-            Status::Trained => "trained",
-            Status::Failed => "failed",
-            Status::Rejected => "rejected",
-            Status::Checked => "checked",
+            (o, _) => (
+                match rec.status() {
+                    Status::Failed => "failed",
+                    Status::Rejected => "rejected",
+                    _ => "checked",
+                },
+                match o {
+                    Outcome::Rejected { class, .. } | Outcome::Failed { class, .. } => {
+                        class.name().to_string()
+                    }
+                    _ => String::new(),
+                },
+            ),
         };
         self.observer.event(&Event::Candidate {
-            id: &rec.id,
+            id: rec.id.as_str(),
             state,
             detail,
         });
         self.write_summary(None, false).map(|_| ())
     }
-}
-
-/// The id (and folder) of sample `sample`, attempt `attempt` of iteration `it` on terrain `t`.
-pub(super) fn candidate_id(t: &str, it: i64, sample: u32, attempt: u32) -> String {
-    format!("{t}/i{it}/s{sample}a{attempt}")
 }

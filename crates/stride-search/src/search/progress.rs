@@ -2,6 +2,7 @@
 //! (with the time spent across sessions), and the caveats the summary must carry.
 
 use stride_llm::Method;
+use stride_sim::TerrainKind;
 
 use super::Runner;
 use crate::error::SearchError;
@@ -9,9 +10,9 @@ use crate::events::Event;
 use crate::summary::{Summary, SummaryHead};
 
 impl Runner<'_> {
-    pub(super) fn stage(&self, terrain: &str, what: String) -> Result<(), SearchError> {
+    pub(super) fn stage(&self, terrain: TerrainKind, what: String) -> Result<(), SearchError> {
         self.observer.event(&Event::Stage {
-            terrain,
+            terrain: terrain.name(),
             what: what.clone(),
         });
         self.write_summary(Some(&format!("{terrain}: {what}")), false)
@@ -34,7 +35,11 @@ impl Runner<'_> {
             method: &self.cfg.method,
             backend: &self.backend.label(),
             task: &self.task.name,
-            terrains: &self.terrains,
+            terrains: &self
+                .terrains
+                .iter()
+                .map(|t| t.name().to_string())
+                .collect::<Vec<_>>(),
             iterations: self.cfg.iterations,
             samples: self.cfg.samples,
             budget: serde_json::json!({

@@ -3,27 +3,25 @@
 //! words), written to the run directory and recorded.
 
 use stride_llm::Method;
+use stride_rl::METRICS_FILE;
+use stride_rl::fitness::FitnessStats;
+use stride_sim::TerrainKind;
 
 use super::{Runner, write};
+use crate::candidate::CandidateRecord;
 use crate::error::SearchError;
 use crate::feedback::{
-    Evaluation, FailedCandidate, TrainingStats, TriedCandidate, analysis_excerpt, eureka_feedback,
+    FailedCandidate, TrainingStats, TriedCandidate, analysis_excerpt, eureka_feedback,
     stride_feedback,
 };
-use crate::store::{CandidateRecord, Status};
+use crate::job::TRAIN_DIR;
+
+/// A trained candidate's held evaluation (bases and tried candidates are trained ones).
+fn held(c: &CandidateRecord) -> FitnessStats {
+    c.evaluation().copied().unwrap_or_default()
+}
 
 impl Runner<'_> {
-    /// A trained candidate's held evaluation, as its record keeps it.
-    pub(super) fn held(&self, c: &CandidateRecord) -> Evaluation {
-        Evaluation {
-            episodes: self.cfg.budget.eval_episodes,
-            mean_speed: c.fitness.unwrap_or(0.0),
-            success_rate: c.success_rate.unwrap_or(0.0),
-            fall_rate: c.fall_rate.unwrap_or(0.0),
-            episode_length_s: c.episode_length_s.unwrap_or(0.0),
-        }
-    }
-
     /// What the trained candidates of an iteration tried: each one's held result, the reward it
     /// revised (`bases[sample mod len]`, the bases the iteration started from) and the start of
     /// its reply's analysis.
@@ -33,15 +31,18 @@ impl Runner<'_> {
         bases: &[CandidateRecord],
     ) -> Result<Vec<TriedCandidate>, SearchError> {
         let mut out = Vec::new();
-        for c in records.iter().filter(|c| c.status == Status::Trained) {
+        for c in records.iter().filter(|c| c.evaluation().is_some()) {
+            let Some((iteration, sample, attempt)) = c.place() else {
+                continue;
+            };
             let reply = self
                 .store
-                .reply(&c.terrain, c.iteration, c.sample, c.attempt)?;
+                .reply(c.terrain.name(), iteration as i64, sample, attempt)?;
             out.push(TriedCandidate {
-                id: c.id.clone(),
+                id: c.id.to_string(),
                 revised: (!bases.is_empty())
-                    .then(|| bases[c.sample as usize % bases.len()].id.clone()),
-                eval: self.held(c),
+                    .then(|| bases[sample as usize % bases.len()].id.to_string()),
+                eval: held(c),
                 analysis: reply.map_or(String::new(), |r| analysis_excerpt(&r.reply.text)),
             });
         }
@@ -52,18 +53,18 @@ impl Runner<'_> {
     /// iteration `it` (with the human's words); STRIDE's also lists what the iteration `tried`.
     pub(super) fn reflect(
         &self,
-        t: &str,
+        t: TerrainKind,
         it: i64,
         member: u32,
         basis: &CandidateRecord,
         tried: &[TriedCandidate],
         failed: &[FailedCandidate],
     ) -> Result<(), SearchError> {
-        if self.store.feedback(t, it, member)?.is_some() {
+        if self.store.feedback(t.name(), it, member)?.is_some() {
             return Ok(());
         }
-        let stats = TrainingStats::load(&basis.dir.join("train").join("metrics.jsonl"))?;
-        let eval = self.held(basis);
+        let stats = TrainingStats::load(&basis.dir.join(TRAIN_DIR).join(METRICS_FILE))?;
+        let eval = held(basis);
         let every = self.cfg.budget.epoch_freq;
         // Where the search stands: the LLM learns how much budget is left, and two iterations
         // that reflect on the same reward still ask different questions.
@@ -106,7 +107,7 @@ impl Runner<'_> {
                     100.0 * eval.success_rate
                 );
                 self.observer
-                    .human_feedback(t, it, &best)
+                    .human_feedback(t.name(), it, &best)
                     .filter(|s| !s.trim().is_empty())
             }
             None => None,
@@ -125,10 +126,10 @@ impl Runner<'_> {
             file.push_str(&format!("\nHuman feedback: {h}\n"));
         }
         write(
-            &self.dir.join(t).join(name).join(file_name),
+            &self.dir.join(t.name()).join(name).join(file_name),
             file.as_bytes(),
         )?;
         self.store
-            .put_feedback(t, it, member, &text, human.as_deref())
+            .put_feedback(t.name(), it, member, &text, human.as_deref())
     }
 }

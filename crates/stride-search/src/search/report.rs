@@ -3,10 +3,12 @@
 
 use std::collections::BTreeMap;
 
+use stride_sim::TerrainKind;
+
 use super::Runner;
+use crate::candidate::CandidateRecord;
 use crate::error::SearchError;
 use crate::events::{Event, IterationReport};
-use crate::store::{CandidateRecord, Status};
 
 fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
@@ -18,7 +20,7 @@ impl Runner<'_> {
     /// the population members reflected on after it.
     pub(super) fn report(
         &self,
-        t: &str,
+        t: TerrainKind,
         it: i64,
         records: &[CandidateRecord],
         best: Option<&CandidateRecord>,
@@ -26,23 +28,29 @@ impl Runner<'_> {
     ) -> Result<(), SearchError> {
         let trained: Vec<&CandidateRecord> = records
             .iter()
-            .filter(|c| c.status == Status::Trained)
+            .filter(|c| c.evaluation().is_some())
             .collect();
-        let fitness: Vec<f64> = trained.iter().filter_map(|c| c.fitness).collect();
-        let success: Vec<f64> = trained.iter().filter_map(|c| c.success_rate).collect();
+        let fitness: Vec<f64> = trained.iter().filter_map(|c| c.fitness()).collect();
+        let success: Vec<f64> = trained.iter().filter_map(|c| c.success_rate()).collect();
         // Per sample: did its first reply train, and did its last attempt?
         let mut samples: BTreeMap<u32, (bool, u32, bool)> = BTreeMap::new();
         let (mut input_tokens, mut output_tokens) = (0, 0);
-        for c in records.iter().filter(|c| c.kind == "llm") {
-            let ok = c.status == Status::Trained;
-            let e = samples.entry(c.sample).or_insert((false, 0, false));
-            if c.attempt == 0 {
+        for c in records {
+            let Some((iteration, sample, attempt)) = c.place() else {
+                continue;
+            };
+            let ok = c.evaluation().is_some();
+            let e = samples.entry(sample).or_insert((false, 0, false));
+            if attempt == 0 {
                 e.0 = ok;
             }
-            if c.attempt >= e.1 {
-                (e.1, e.2) = (c.attempt, ok);
+            if attempt >= e.1 {
+                (e.1, e.2) = (attempt, ok);
             }
-            if let Some(r) = self.store.reply(t, c.iteration, c.sample, c.attempt)? {
+            if let Some(r) = self
+                .store
+                .reply(t.name(), iteration as i64, sample, attempt)?
+            {
                 input_tokens += r.reply.usage.input_tokens;
                 output_tokens += r.reply.usage.output_tokens;
             }
@@ -54,16 +62,16 @@ impl Runner<'_> {
         let ctx = self.context();
         let mut reflections = Vec::new();
         for m in 0..members as u32 {
-            if let Some((text, human)) = self.store.feedback(t, it, m)? {
+            if let Some((text, human)) = self.store.feedback(t.name(), it, m)? {
                 let msg = ctx.reflection_message(&self.templates, &text, human.as_deref());
                 reflections.push(msg.content);
             }
         }
         let report = IterationReport {
-            terrain: t.to_string(),
+            terrain: t.name().to_string(),
             step: it + 1,
-            best_fitness_so_far: best.and_then(|b| b.fitness),
-            best_success_so_far: best.and_then(|b| b.success_rate),
+            best_fitness_so_far: best.and_then(|b| b.fitness()),
+            best_success_so_far: best.and_then(|b| b.success_rate()),
             best_fitness: fitness.iter().copied().reduce(f64::max),
             mean_fitness: mean(&fitness),
             max_success_rate: success.iter().copied().reduce(f64::max),
@@ -75,8 +83,10 @@ impl Runner<'_> {
             rewards: trained
                 .iter()
                 .map(|c| {
-                    let label = c.id.rsplit('/').next().unwrap_or(&c.id).to_string();
-                    (label, c.source.clone().unwrap_or_default())
+                    (
+                        c.id.label().to_string(),
+                        c.source.clone().unwrap_or_default(),
+                    )
                 })
                 .collect(),
             reflections,

@@ -12,10 +12,14 @@ use stride_rl::TrainConfig;
 use stride_robot::RobotSpec;
 use stride_sim::{SimConfig, TerrainKind};
 
-use super::Runner;
+use super::{Runner, Services};
 use crate::config::RunConfig;
 use crate::error::{SearchError, io};
 use crate::events::{Event, SearchObserver};
+use crate::exec::local::LocalExecutor;
+use crate::exec::ray::RayExecutor;
+use crate::exec::slurm::SlurmExecutor;
+use crate::exec::{Executor, ExecutorKind};
 use crate::store::Store;
 
 /// Makes every path of the config absolute, so `--resume` works from any folder.
@@ -67,11 +71,30 @@ fn read_toml<T: serde::de::DeserializeOwned + Default>(
     })
 }
 
+/// The executor the run's settings name.
+fn executor_for(cfg: &RunConfig, dir: &Path, worker_exe: &Path) -> Box<dyn Executor> {
+    let exe = worker_exe.to_path_buf();
+    let e = &cfg.executor;
+    match e.kind {
+        ExecutorKind::Local => Box::new(LocalExecutor::new(exe, cfg.jobs as usize)),
+        ExecutorKind::Slurm => {
+            Box::new(SlurmExecutor::new(e.slurm.clone(), exe, dir.join("slurm")))
+        }
+        ExecutorKind::Ray => Box::new(RayExecutor::new(
+            e.ray.clone(),
+            exe,
+            &dir.file_name()
+                .map_or("run".into(), |n| n.to_string_lossy()),
+        )),
+    }
+}
+
 impl<'a> Runner<'a> {
     pub(super) fn new(
         cfg: RunConfig,
         dir: &Path,
         worker_exe: &Path,
+        services: Option<Services>,
         observer: &'a dyn SearchObserver,
     ) -> Result<Runner<'a>, SearchError> {
         let setup = |e: String| SearchError::Setup(e);
@@ -88,17 +111,20 @@ impl<'a> Runner<'a> {
             Some(d) => Templates::with_overrides(method, d).map_err(|e| setup(e.to_string()))?,
             None => Templates::builtin(method),
         };
-        let terrains: Vec<String> = match cfg.terrain.as_deref() {
+        let names: Vec<String> = match cfg.terrain.as_deref() {
             None => vec![task.terrains[0].clone()],
             Some("all") => task.terrains.clone(),
             Some(t) => vec![t.to_string()],
         };
-        for t in &terrains {
-            t.parse::<TerrainKind>().map_err(|e| SearchError::Config {
-                field: "terrain".into(),
-                reason: e.to_string(),
-            })?;
-        }
+        let terrains = names
+            .iter()
+            .map(|t| {
+                t.parse::<TerrainKind>().map_err(|e| SearchError::Config {
+                    field: "terrain".into(),
+                    reason: e.to_string(),
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         let train: TrainConfig = read_toml(cfg.train_config.as_ref())?;
         let sim: SimConfig = read_toml(cfg.sim_config.as_ref())?;
         train.validate().map_err(|e| setup(e.to_string()))?;
@@ -115,11 +141,17 @@ impl<'a> Runner<'a> {
             .meta("elapsed_s")?
             .and_then(|v| v.parse().ok())
             .unwrap_or(0.0);
-        let checker = Checker {
-            compiler: Compiler::default(),
-            worker_exe: worker_exe.to_path_buf(),
-            robot_dir: cfg.robot.clone(),
-            limits: smoke_limits(),
+        let Services { executor, checker } = match services {
+            Some(s) => s,
+            None => Services {
+                executor: executor_for(&cfg, dir, worker_exe),
+                checker: Box::new(Checker {
+                    compiler: Compiler::default(),
+                    worker_exe: worker_exe.to_path_buf(),
+                    robot_dir: cfg.robot.clone(),
+                    limits: smoke_limits(),
+                }),
+            },
         };
         Ok(Runner {
             cfg,
@@ -131,6 +163,7 @@ impl<'a> Runner<'a> {
             backend,
             store,
             checker,
+            executor,
             worker_exe: worker_exe.to_path_buf(),
             train,
             sim,

@@ -2,53 +2,61 @@
 //! initialisation (fixed rewards through the same pipeline), and the final stage's long
 //! trainings of the best reward, one per seed.
 
-use super::{Runner, write};
+use stride_sim::TerrainKind;
+
+use super::{Runner, parallel, write};
+use crate::candidate::{CandidateId, CandidateKind, CandidateRecord, Outcome};
 use crate::error::SearchError;
-use crate::store::{CandidateRecord, Status};
 
 impl Runner<'_> {
-    /// A reward not written by the LLM: a baseline or the human initialisation.
-    pub(super) fn fixed_candidate(
+    /// Rewards not written by the LLM (the baselines, the human initialisation), checked as the
+    /// LLM's are and trained as one batch.
+    pub(super) fn fixed_candidates(
         &self,
-        t: &str,
-        kind: &str,
-        source: &str,
-    ) -> Result<CandidateRecord, SearchError> {
-        let id = format!("{t}/{kind}");
-        let rec = match self.store.candidate(&id)? {
-            Some(r) if r.status.is_final() => return Ok(r),
-            Some(r) => r,
-            None => {
-                let mut rec = self.record(t, id, kind, -1, 0, 0);
-                self.check(&mut rec, source)?;
-                rec
+        t: TerrainKind,
+        rewards: &[(CandidateKind, &str)],
+    ) -> Result<Vec<CandidateRecord>, SearchError> {
+        let checked = parallel(self.cfg.jobs as usize, rewards, |(kind, source)| {
+            let id = CandidateId::new(t, kind);
+            if let Some(r) = self.store.candidate(id.as_str())? {
+                return Ok(r);
             }
-        };
-        self.settle(rec)
+            let mut rec = self.record(t, *kind);
+            self.check(&mut rec, source)?;
+            Ok(rec)
+        });
+        self.train_all(
+            checked
+                .into_iter()
+                .collect::<Result<Vec<_>, SearchError>>()?,
+        )
     }
 
-    pub(super) fn final_training(
+    /// The final stage: `runs` trainings of `best`, one per seed, as one batch.
+    pub(super) fn final_trainings(
         &self,
-        t: &str,
+        t: TerrainKind,
         best: &CandidateRecord,
-        seed: u32,
-    ) -> Result<CandidateRecord, SearchError> {
-        let id = format!("{t}/final/seed{seed}");
-        if let Some(r) = self.store.candidate(&id)?
-            && r.status.is_final()
-        {
-            return Ok(r);
+    ) -> Result<Vec<CandidateRecord>, SearchError> {
+        let mut recs = Vec::new();
+        for seed in 0..self.cfg.runs {
+            let kind = CandidateKind::Final { seed };
+            if let Some(r) = self.store.candidate(CandidateId::new(t, &kind).as_str())? {
+                recs.push(r);
+                continue;
+            }
+            let mut rec = self.record(t, kind);
+            rec.source = best.source.clone();
+            rec.outcome = Outcome::Checked {
+                message: format!("final training of {}", best.id),
+            };
+            write(
+                &rec.dir.join("reward.rs"),
+                rec.source.as_deref().unwrap_or("").as_bytes(),
+            )?;
+            self.store.put_candidate(&rec)?;
+            recs.push(rec);
         }
-        let mut rec = self.record(t, id, "final", -1, seed, 0);
-        rec.source = best.source.clone();
-        rec.status = Status::Checked;
-        rec.message = format!("final training of {}", best.id);
-        write(
-            &rec.dir.join("reward.rs"),
-            rec.source.as_deref().unwrap_or("").as_bytes(),
-        )?;
-        self.store.put_candidate(&rec)?;
-        self.train_and_evaluate(&mut rec, Some(seed))?;
-        Ok(rec)
+        self.train_all(recs)
     }
 }

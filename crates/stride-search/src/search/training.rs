@@ -1,59 +1,52 @@
-//! Training and held evaluation: a checked candidate trained in a sandboxed worker, its
-//! statistics and policy read back, scored on held episodes (for a final training, the best
-//! checkpoint, and on every terrain of the task), and the result recorded.
+//! Training: the checked candidates of a step become jobs, run as one batch on the run's
+//! executor, and their outcomes — trained with a held evaluation, or failed with a class and a
+//! reason — are recorded. A job that finished while no orchestrator watched is collected, not
+//! run again; on a cluster, a job still running from before is re-attached.
 
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::collections::BTreeMap;
+use std::sync::Mutex;
 
-use stride_rl::{Checkpoint, EvalConfig};
+use stride_rl::IterationMetrics;
 use stride_sim::TerrainKind;
 
-use super::{Runner, write};
-use crate::error::{SearchError, io};
+use super::Runner;
+use crate::candidate::{CandidateKind, CandidateRecord, Outcome, Status, TrainingSummary};
+use crate::error::SearchError;
 use crate::events::Event;
-use crate::feedback::{Evaluation, TrainingStats};
-use crate::store::{CandidateRecord, Status};
-use crate::worker::{WorkerJob, run_training};
+use crate::exec::{JobHandle, JobObserver, run_jobs};
+use crate::job::{EvalPlan, JobOutcome, JobSpec, SPEC_FILE, read_outcome};
 
 /// Seed offset of the held evaluation episodes, so they never replay a training episode.
 const EVAL_SEED: u64 = 0x5EED_E7A1;
 
+/// The store key of a candidate's job handle on the run's executor.
+fn handle_key(id: &str) -> String {
+    format!("job:{id}")
+}
+
 impl Runner<'_> {
-    /// Trains a checked candidate in a worker and scores it on held episodes. `final_seed`:
-    /// a final-stage training (longer, curriculum, its own seed).
-    pub(super) fn train_and_evaluate(
-        &self,
-        rec: &mut CandidateRecord,
-        final_seed: Option<u32>,
-    ) -> Result<(), SearchError> {
+    /// The job that trains and scores a checked candidate: a search candidate on its step
+    /// budget, or a final training (longer, curriculum, its own seed, best checkpoint, every
+    /// terrain of the task).
+    pub(super) fn job_spec(&self, rec: &CandidateRecord) -> Result<JobSpec, SearchError> {
         let b = &self.cfg.budget;
-        self.store.training_started(&rec.id)?;
-        self.observer.event(&Event::Candidate {
-            id: &rec.id,
-            state: "training",
-            detail: String::new(),
-        });
-        let out = rec.dir.join("train");
-        if out.exists() {
-            // An interrupted training: start it again from nothing.
-            std::fs::remove_dir_all(&out).map_err(io(&out))?;
-        }
-        let terrain: TerrainKind = rec
-            .terrain
-            .parse()
-            .map_err(|e: stride_sim::SimError| SearchError::Setup(e.to_string()))?;
         let mut sim = self.sim.clone();
-        sim.terrain.kind = terrain;
+        sim.terrain.kind = rec.terrain;
         sim.command.lin_vel_x = [self.task.command_speed; 2];
         let mut train = self.train.clone();
         train.threads = self.cfg.worker_threads();
         train.target_speed = self.task.target_speed;
-        match final_seed {
+        let final_seed = match rec.kind {
+            CandidateKind::Final { seed } => Some(seed),
+            _ => None,
+        };
+        let terrains = match final_seed {
             None => {
                 train.max_minutes = Some(b.candidate_minutes);
                 train.total_steps = b.candidate_steps;
                 train.seed = self.cfg.seed;
                 train.human_reference = true;
+                Vec::new()
             }
             Some(r) => {
                 // The R final trainings share the machine, not J candidates.
@@ -62,202 +55,167 @@ impl Runner<'_> {
                 train.total_steps = b.final_steps;
                 train.seed = self.cfg.seed + 1 + r as u64;
                 train.curriculum = Some(train.curriculum.clone().unwrap_or_default());
+                self.task
+                    .terrains
+                    .iter()
+                    .map(|n| {
+                        n.parse::<TerrainKind>()
+                            .map_err(|e| SearchError::Setup(e.to_string()))
+                    })
+                    .collect::<Result<_, _>>()?
             }
-        }
-        let job = WorkerJob {
-            source: rec.dir.join("reward.rs"),
-            reward: rec.id.clone(),
+        };
+        Ok(JobSpec {
+            id: rec.id.to_string(),
+            source: rec.source.clone().unwrap_or_default(),
             robot: self.cfg.robot.clone(),
             sim,
             train,
-            out: out.clone(),
-        };
-        let id = rec.id.clone();
-        let mut on_line = |line: &str| {
-            if let Ok(m) = serde_json::from_str::<serde_json::Value>(line) {
-                self.observer.event(&Event::Training {
-                    id: &id,
-                    fraction: m["progress"].as_f64().unwrap_or(0.0),
-                    speed: m["mean_speed"].as_f64().unwrap_or(0.0),
-                });
-            }
-        };
-        let t0 = Instant::now();
-        let result = run_training(
-            &self.worker_exe,
-            &self.checker.compiler,
-            &self.spec,
-            &job,
-            &mut on_line,
-        )
-        .map_err(io(&out))?;
-        rec.train_s = Some(t0.elapsed().as_secs_f64());
-        match result {
-            Err(f) => {
-                rec.status = Status::Failed;
-                rec.failure_class = Some(f.class.name().into());
-                rec.message = f.message;
-            }
-            Ok(trained) => {
-                self.observer.event(&Event::Candidate {
-                    id: &rec.id,
-                    state: "evaluating",
-                    detail: String::new(),
-                });
-                let round = final_seed.unwrap_or(0);
-                // The policy is read from where this orchestrator told the worker to write it,
-                // never from a path the worker reports; statistics and weights that cannot be
-                // read as bounded, valid data fail the candidate, not the run.
-                let policy_file = out.join(stride_rl::POLICY_FILE);
-                let checked = TrainingStats::load(&out.join("metrics.jsonl")).and_then(|s| {
-                    let e = self.evaluate(&policy_file, terrain, round)?;
-                    Ok((s, e))
-                });
-                let (stats, last) = match checked {
-                    Ok(v) => v,
-                    Err(e) => {
-                        rec.status = Status::Failed;
-                        rec.failure_class =
-                            Some(stride_reward::FailureClass::TrainCrashed.name().into());
-                        rec.message = format!("the training worker's output is unusable: {e}");
-                        self.store.put_candidate(rec)?;
-                        return self.finished(rec);
-                    }
-                };
-                let mut report = serde_json::json!({
-                    "terrain": rec.terrain,
-                    "policy": policy_file,
-                    "last_policy": eval_json(&last),
-                });
-                let mut e = last;
-                if final_seed.is_some() {
-                    // A long training can peak and then degrade (seen here once the command
-                    // outgrew the policy): keep the checkpoint whose training episodes went
-                    // fastest, as people pick checkpoints from their logs, and score it on the
-                    // same held episodes.
-                    let mut cps = checkpoints(&out.join("checkpoints"))?;
-                    cps.push((stats.iterations.len() as u64, policy_file.clone()));
-                    if let Some((n, path)) = stats.best_checkpoint(&cps, 100)
-                        && path != &policy_file
-                    {
-                        e = self.evaluate(path, terrain, round)?;
-                        report["policy"] = serde_json::json!(path);
-                        report["selected_iteration"] = serde_json::json!(n);
-                    }
-                }
-                report["selected"] = eval_json(&e);
-                if final_seed.is_some() {
-                    // The final policy also runs on every terrain of the task.
-                    let policy = report["policy"]
-                        .as_str()
-                        .map(PathBuf::from)
-                        .unwrap_or(policy_file.clone());
-                    let mut across = serde_json::Map::new();
-                    for name in &self.task.terrains {
-                        let kind: TerrainKind = name
-                            .parse()
-                            .map_err(|e: stride_sim::SimError| SearchError::Setup(e.to_string()))?;
-                        let other = if kind == terrain {
-                            e
-                        } else {
-                            self.evaluate(&policy, kind, round)?
-                        };
-                        self.store.put_evaluation(&rec.id, name, &other)?;
-                        across.insert(name.clone(), eval_json(&other));
-                    }
-                    report["terrains"] = serde_json::Value::Object(across);
-                }
-                write(
-                    &rec.dir.join("eval.json"),
-                    &serde_json::to_vec_pretty(&report).unwrap_or_default(),
-                )?;
-                rec.status = Status::Trained;
-                rec.fitness = Some(e.mean_speed);
-                rec.success_rate = Some(e.success_rate);
-                rec.fall_rate = Some(e.fall_rate);
-                rec.episode_length_s = Some(e.episode_length_s);
-                rec.human_corr = stats.mean_human_corr();
-                rec.env_steps = Some(trained.env_steps);
-                rec.stopped_by_time = trained.stopped_by_time;
-                rec.learning_auc = stats.learning_auc();
-                rec.message = format!(
-                    "trained {} iterations, {} env steps in {:.1} s",
-                    trained.iterations, trained.env_steps, trained.elapsed_s
-                );
-                if trained.stopped_by_time {
-                    rec.message.push_str(&format!(
-                        "; stopped by the {} min time guard before its {} step budget, so this result depends on the machine's speed",
-                        job.train.max_minutes.unwrap_or(0.0),
-                        job.train.total_steps
-                    ));
-                }
-            }
-        }
-        self.store.put_candidate(rec)?;
-        self.finished(rec)
-    }
-
-    /// Held evaluation: deterministic actions on episodes seeded apart from training.
-    pub(super) fn evaluate(
-        &self,
-        policy: &Path,
-        terrain: TerrainKind,
-        round: u32,
-    ) -> Result<Evaluation, SearchError> {
-        let err = |e: stride_rl::RlError| SearchError::Eval {
-            policy: policy.to_path_buf(),
-            reason: e.to_string(),
-        };
-        let ckpt = Checkpoint::load(policy).map_err(err)?;
-        let cfg = EvalConfig {
-            terrain,
-            level: 0,
-            episodes: self.cfg.budget.eval_episodes,
-            episode_length: self.task.episode_length_s,
-            seed: EVAL_SEED ^ self.cfg.seed.wrapping_add(round as u64),
-            threads: self.cfg.worker_threads(),
-            target_speed: self.task.target_speed,
-            command: Some(self.task.command_speed),
-            record: false,
-        };
-        let r = stride_rl::evaluate(&ckpt, self.spec.clone(), &cfg).map_err(err)?;
-        Ok(Evaluation {
-            episodes: r.fitness.episodes,
-            mean_speed: r.fitness.mean_speed,
-            success_rate: r.fitness.success_rate,
-            fall_rate: r.fitness.fall_rate,
-            episode_length_s: r.fitness.mean_episode_length_s,
+            eval: EvalPlan {
+                episodes: b.eval_episodes,
+                episode_length_s: self.task.episode_length_s,
+                seed: EVAL_SEED ^ self.cfg.seed.wrapping_add(final_seed.unwrap_or(0) as u64),
+                target_speed: self.task.target_speed,
+                command: self.task.command_speed,
+                threads: self.cfg.worker_threads(),
+                best_checkpoint: final_seed.is_some(),
+                terrains,
+            },
+            dir: rec.dir.clone(),
         })
     }
+
+    /// Trains every checked record of `recs` as one batch and records the outcomes; announces
+    /// every record. Records come back in order.
+    pub(super) fn train_all(
+        &self,
+        mut recs: Vec<CandidateRecord>,
+    ) -> Result<Vec<CandidateRecord>, SearchError> {
+        let pending: Vec<usize> = (0..recs.len())
+            .filter(|&i| recs[i].status() == Status::Checked)
+            .collect();
+        let mut outcomes: BTreeMap<usize, (JobOutcome, f64)> = BTreeMap::new();
+        let (mut batch, mut at, mut resume) = (Vec::new(), Vec::new(), BTreeMap::new());
+        for &i in &pending {
+            let spec = self.job_spec(&recs[i])?;
+            if let Some(o) = finished_before(&spec) {
+                outcomes.insert(i, (o, 0.0));
+                continue;
+            }
+            if !self.executor.runs_here()
+                && let Some(h) = self.store.meta(&handle_key(&spec.id))?
+            {
+                resume.insert(batch.len(), JobHandle(h));
+            }
+            at.push(i);
+            batch.push(spec);
+        }
+        if !batch.is_empty() {
+            let observer = BatchObserver {
+                runner: self,
+                ids: batch.iter().map(|s| s.id.clone()).collect(),
+                resumed: &resume,
+                error: Mutex::new(None),
+            };
+            let got = run_jobs(&*self.executor, &batch, &resume, &observer)?;
+            if let Some(e) = observer
+                .error
+                .into_inner()
+                .unwrap_or_else(|e| e.into_inner())
+            {
+                return Err(e);
+            }
+            for (i, (o, took)) in at.into_iter().zip(got) {
+                outcomes.insert(i, (o, took.as_secs_f64()));
+            }
+        }
+        for (i, (o, took)) in outcomes {
+            recs[i].outcome = outcome_of(o, took);
+            self.store.put_candidate(&recs[i])?;
+        }
+        for r in &recs {
+            self.finished(r)?;
+        }
+        Ok(recs)
+    }
 }
 
-fn eval_json(e: &Evaluation) -> serde_json::Value {
-    serde_json::json!({
-        "episodes": e.episodes,
-        "mean_speed": e.mean_speed,
-        "success_rate": e.success_rate,
-        "fall_rate": e.fall_rate,
-        "episode_length_s": e.episode_length_s,
-    })
+/// The outcome a job's runner wrote before this session, for exactly this job.
+fn finished_before(spec: &JobSpec) -> Option<JobOutcome> {
+    let written: JobSpec =
+        serde_json::from_slice(&std::fs::read(spec.dir.join(SPEC_FILE)).ok()?).ok()?;
+    if &written != spec {
+        return None;
+    }
+    read_outcome(&spec.dir)?.ok()
 }
 
-/// The checkpoints of a training (`iter_NNNNNN.json`: iterations done, path), in order.
-fn checkpoints(dir: &Path) -> Result<Vec<(u64, PathBuf)>, SearchError> {
-    let mut out = Vec::new();
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return Ok(out);
-    };
-    for e in entries {
-        let p = e.map_err(io(dir))?.path();
-        let n = p
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .and_then(|s| s.strip_prefix("iter_"))
-            .and_then(|s| s.parse::<u64>().ok());
-        if let Some(n) = n {
-            out.push((n, p));
+/// A candidate's outcome from its job's.
+fn outcome_of(o: JobOutcome, took_s: f64) -> Outcome {
+    match o {
+        JobOutcome::Failed { failure } => Outcome::Failed {
+            class: failure.class,
+            message: failure.message,
+            train_s: took_s,
+        },
+        JobOutcome::Trained(t) => {
+            let t = *t;
+            Outcome::Trained {
+                evaluation: t.evaluation,
+                statistics: TrainingSummary {
+                    env_steps: t.trained.env_steps,
+                    iterations: t.trained.iterations,
+                    train_s: t.trained.elapsed_s,
+                    stopped_by_time: t.trained.stopped_by_time,
+                    human_corr: t.human_corr,
+                    learning_auc: t.learning_auc,
+                    policy: t.policy,
+                    selected_iteration: t.selected_iteration,
+                    last_policy: t.last_policy,
+                },
+                terrains: t.terrains,
+            }
         }
     }
-    out.sort();
-    Ok(out)
+}
+
+/// Tells the run's observer and store what the jobs of a batch do.
+struct BatchObserver<'r, 'a> {
+    runner: &'r Runner<'a>,
+    ids: Vec<String>,
+    resumed: &'r BTreeMap<usize, JobHandle>,
+    error: Mutex<Option<SearchError>>,
+}
+
+impl JobObserver for BatchObserver<'_, '_> {
+    fn submitted(&self, index: usize, handle: &JobHandle) {
+        let r = self.runner;
+        let id = &self.ids[index];
+        let noted = if self.resumed.contains_key(&index) {
+            Ok(())
+        } else {
+            r.store
+                .training_started(id)
+                .and_then(|_| r.store.set_meta(&handle_key(id), &handle.0))
+        };
+        if let Err(e) = noted {
+            self.error
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .get_or_insert(e);
+        }
+        r.observer.event(&Event::Candidate {
+            id,
+            state: "training",
+            detail: format!("{} job {handle}", r.executor.name()),
+        });
+    }
+
+    fn progress(&self, index: usize, m: &IterationMetrics) {
+        self.runner.observer.event(&Event::Training {
+            id: &self.ids[index],
+            fraction: m.progress,
+            speed: m.fitness.mean_speed,
+        });
+    }
 }

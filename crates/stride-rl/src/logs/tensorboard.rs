@@ -14,7 +14,7 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use crate::ReportError;
+use super::LogError;
 
 /// Writes `events.out.tfevents.*` files TensorBoard can read.
 pub struct EventWriter {
@@ -24,8 +24,8 @@ pub struct EventWriter {
 
 impl EventWriter {
     /// Creates a new event file in `dir`.
-    pub fn create(dir: &Path) -> Result<EventWriter, ReportError> {
-        std::fs::create_dir_all(dir).map_err(|e| ReportError::io(dir, e))?;
+    pub fn create(dir: &Path) -> Result<EventWriter, LogError> {
+        std::fs::create_dir_all(dir).map_err(|e| LogError::io(dir, e))?;
         let now = wall_time();
         let host = std::fs::read_to_string("/etc/hostname").unwrap_or_else(|_| "localhost".into());
         let name = format!(
@@ -35,7 +35,7 @@ impl EventWriter {
             std::process::id()
         );
         let path = dir.join(name);
-        let f = File::create(&path).map_err(|e| ReportError::io(&path, e))?;
+        let f = File::create(&path).map_err(|e| LogError::io(&path, e))?;
         let mut w = EventWriter {
             path,
             out: BufWriter::new(f),
@@ -54,18 +54,18 @@ impl EventWriter {
     }
 
     /// Adds scalar `value` under `tag` at `step` (TensorBoard keeps it as an `f32`).
-    pub fn scalar(&mut self, tag: &str, step: i64, value: f64) -> Result<(), ReportError> {
+    pub fn scalar(&mut self, tag: &str, step: i64, value: f64) -> Result<(), LogError> {
         self.summary(step, &scalar_value(tag, value))
     }
 
     /// Adds `text` under `tag` at `step`; TensorBoard's text dashboard renders it as Markdown.
-    pub fn text(&mut self, tag: &str, step: i64, text: &str) -> Result<(), ReportError> {
+    pub fn text(&mut self, tag: &str, step: i64, text: &str) -> Result<(), LogError> {
         self.summary(step, &text_value(tag, text))
     }
 
     /// Marks a restart at `step`: a TensorBoard that has already loaded earlier files of this
     /// run drops their events at `step` and after, so events written again are not shown twice.
-    pub fn session_start(&mut self, step: i64) -> Result<(), ReportError> {
+    pub fn session_start(&mut self, step: i64) -> Result<(), LogError> {
         let mut log = Vec::new();
         put_key(&mut log, 1, 0);
         put_varint(&mut log, SESSION_START);
@@ -74,7 +74,7 @@ impl EventWriter {
         self.record(&ev)
     }
 
-    fn summary(&mut self, step: i64, value: &[u8]) -> Result<(), ReportError> {
+    fn summary(&mut self, step: i64, value: &[u8]) -> Result<(), LogError> {
         let mut summary = Vec::new();
         put_bytes(&mut summary, 1, value);
         let mut ev = event_head(step);
@@ -83,11 +83,11 @@ impl EventWriter {
     }
 
     /// Flushes buffered events to disk.
-    pub fn flush(&mut self) -> Result<(), ReportError> {
-        self.out.flush().map_err(|e| ReportError::io(&self.path, e))
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.out.flush().map_err(|e| LogError::io(&self.path, e))
     }
 
-    fn record(&mut self, data: &[u8]) -> Result<(), ReportError> {
+    fn record(&mut self, data: &[u8]) -> Result<(), LogError> {
         let len = (data.len() as u64).to_le_bytes();
         let mut frame = Vec::with_capacity(data.len() + 16);
         frame.extend_from_slice(&len);
@@ -96,7 +96,7 @@ impl EventWriter {
         frame.extend_from_slice(&masked_crc(data).to_le_bytes());
         self.out
             .write_all(&frame)
-            .map_err(|e| ReportError::io(&self.path, e))
+            .map_err(|e| LogError::io(&self.path, e))
     }
 }
 

@@ -1,0 +1,303 @@
+//! A training job as a node runs it (`stride worker job --spec FILE`): the candidate's source is
+//! compiled there, trained in a sandboxed worker, and the policy it wrote is scored on held
+//! episodes by this process, which never loads the candidate — so the numbers in `outcome.json`
+//! come from trusted code, whatever the reward did. Every executor (local processes, Slurm, Ray)
+//! runs this same job; a node needs the `stride` binary, MuJoCo and `rustc`.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use stride_reward::{Compiler, Failure, FailureClass};
+use stride_rl::fitness::FitnessStats;
+use stride_rl::{Checkpoint, EvalConfig, METRICS_FILE, POLICY_FILE, TrainConfig};
+use stride_robot::RobotSpec;
+use stride_sim::{SimConfig, TerrainKind};
+
+use crate::error::{SearchError, io};
+use crate::feedback::TrainingStats;
+use crate::worker::{Trained, WorkerJob, run_training};
+
+/// The job's file inside its folder, written by the orchestrator.
+pub const SPEC_FILE: &str = "job.json";
+/// The job's result inside its folder, written by the job runner when the job ends.
+pub const OUTCOME_FILE: &str = "outcome.json";
+/// The sandboxed training's folder inside the job's folder (the only place it may write).
+pub const TRAIN_DIR: &str = "train";
+
+/// Everything a node needs to train and score one candidate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobSpec {
+    /// The candidate's id (names the job on a cluster).
+    pub id: String,
+    /// The candidate's reward source, compiled on the node.
+    pub source: String,
+    /// Robot folder (`None` = built-in); must be reachable on the node.
+    pub robot: Option<PathBuf>,
+    /// Simulation settings.
+    pub sim: SimConfig,
+    /// Training settings.
+    pub train: TrainConfig,
+    /// How the trained policy is scored.
+    pub eval: EvalPlan,
+    /// The job's folder, on storage the orchestrator and the node share.
+    pub dir: PathBuf,
+}
+
+/// How a trained policy is scored on held episodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalPlan {
+    /// Held episodes per terrain.
+    pub episodes: usize,
+    /// Episode length \[s\].
+    pub episode_length_s: f64,
+    /// Seed of the held episodes (apart from every training seed).
+    pub seed: u64,
+    /// Success threshold \[m/s\].
+    pub target_speed: f64,
+    /// Forward command given to the policy \[m/s\].
+    pub command: f64,
+    /// Threads of the evaluation.
+    pub threads: usize,
+    /// Pick the checkpoint whose training episodes went fastest, not the last weights.
+    pub best_checkpoint: bool,
+    /// Terrains the selected policy is also scored on (a final training's).
+    pub terrains: Vec<TerrainKind>,
+}
+
+/// How a job ended, as its runner wrote it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum JobOutcome {
+    /// Trained and scored.
+    Trained(Box<TrainedJob>),
+    /// The candidate failed (its class says where).
+    Failed {
+        /// Why.
+        failure: Failure,
+    },
+}
+
+/// A trained and scored job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainedJob {
+    /// What the training reported.
+    pub trained: Trained,
+    /// The selected policy (the last weights, or the best checkpoint).
+    pub policy: PathBuf,
+    /// The iteration of the selected checkpoint, when it is not the last weights.
+    pub selected_iteration: Option<u64>,
+    /// Held evaluation of the last weights on the training terrain.
+    pub last_policy: FitnessStats,
+    /// Held evaluation of the selected policy on the training terrain: the fitness.
+    pub evaluation: FitnessStats,
+    /// Held evaluations of the selected policy on the plan's other terrains.
+    pub terrains: Vec<(TerrainKind, FitnessStats)>,
+    /// Mean training-episode speed over the iterations \[m/s\].
+    pub learning_auc: Option<f64>,
+    /// Mean correlation with the human reward during training.
+    pub human_corr: Option<f64>,
+}
+
+impl JobSpec {
+    /// The folder the sandboxed training writes.
+    pub fn train_dir(&self) -> PathBuf {
+        self.dir.join(TRAIN_DIR)
+    }
+
+    /// Writes the spec as `dir/job.json`, replacing an older one and any outcome of it.
+    pub fn write(&self) -> Result<PathBuf, SearchError> {
+        std::fs::create_dir_all(&self.dir).map_err(io(&self.dir))?;
+        let outcome = self.dir.join(OUTCOME_FILE);
+        if outcome.exists() {
+            std::fs::remove_file(&outcome).map_err(io(&outcome))?;
+        }
+        let path = self.dir.join(SPEC_FILE);
+        write_json(&path, self)?;
+        Ok(path)
+    }
+}
+
+/// Reads the outcome in a job folder, if its runner wrote one.
+pub fn read_outcome(dir: &Path) -> Option<Result<JobOutcome, SearchError>> {
+    let path = dir.join(OUTCOME_FILE);
+    let bytes = std::fs::read(&path).ok()?;
+    Some(serde_json::from_slice(&bytes).map_err(|e| SearchError::Io {
+        path,
+        reason: format!("not a job outcome: {e}"),
+    }))
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), SearchError> {
+    let bytes = serde_json::to_vec_pretty(value).map_err(|e| SearchError::Io {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    // Written whole and renamed, so a poller never reads half a file.
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+/// Runs the job in `spec_path` to its end and writes its outcome; `worker_exe` is the `stride`
+/// binary that runs the sandboxed training. The error is what keeps the job from running at all.
+pub fn run_job(spec_path: &Path, worker_exe: &Path) -> Result<JobOutcome, SearchError> {
+    let bytes = std::fs::read(spec_path).map_err(io(spec_path))?;
+    let spec: JobSpec = serde_json::from_slice(&bytes).map_err(|e| SearchError::Io {
+        path: spec_path.to_path_buf(),
+        reason: format!("not a job spec: {e}"),
+    })?;
+    let robot = match &spec.robot {
+        Some(d) => RobotSpec::load(d).map_err(|e| SearchError::Setup(e.to_string()))?,
+        None => RobotSpec::humanoid16(),
+    };
+    let outcome = match train_and_score(&spec, &robot, worker_exe)? {
+        Ok(t) => JobOutcome::Trained(Box::new(t)),
+        Err(failure) => JobOutcome::Failed { failure },
+    };
+    write_json(&spec.dir.join(OUTCOME_FILE), &outcome)?;
+    Ok(outcome)
+}
+
+fn train_and_score(
+    spec: &JobSpec,
+    robot: &RobotSpec,
+    worker_exe: &Path,
+) -> Result<Result<TrainedJob, Failure>, SearchError> {
+    let out = spec.train_dir();
+    if out.exists() {
+        // An interrupted training: start again from nothing.
+        std::fs::remove_dir_all(&out).map_err(io(&out))?;
+    }
+    std::fs::create_dir_all(&out).map_err(io(&out))?;
+    let source = spec.dir.join("reward.rs");
+    std::fs::write(&source, &spec.source).map_err(io(&source))?;
+    let job = WorkerJob {
+        source,
+        reward: spec.id.clone(),
+        robot: spec.robot.clone(),
+        sim: spec.sim.clone(),
+        train: spec.train.clone(),
+        out: out.clone(),
+    };
+    // The progress lines also land in metrics.jsonl, which is what every executor tails.
+    let trained = run_training(
+        worker_exe,
+        &Compiler::default(),
+        robot,
+        &job,
+        &mut |_| {},
+        &|| false,
+    )
+    .map_err(io(&out))?;
+    let trained = match trained {
+        Ok(t) => t,
+        Err(f) => return Ok(Err(f)),
+    };
+    // The policy is read from where this runner told the worker to write it, never from a path
+    // the worker reports; statistics and weights that cannot be read as bounded, valid data fail
+    // the candidate, not the run.
+    match score(spec, robot, &out, trained) {
+        Ok(t) => Ok(Ok(t)),
+        Err(e) => Ok(Err(Failure::new(
+            FailureClass::TrainCrashed,
+            format!("the training worker's output is unusable: {e}"),
+        ))),
+    }
+}
+
+fn score(
+    spec: &JobSpec,
+    robot: &RobotSpec,
+    out: &Path,
+    trained: Trained,
+) -> Result<TrainedJob, SearchError> {
+    let stats = TrainingStats::load(&out.join(METRICS_FILE))?;
+    let last_file = out.join(POLICY_FILE);
+    let terrain = spec.sim.terrain.kind;
+    let last_policy = evaluate(spec, robot, &last_file, terrain)?;
+    let (mut policy, mut selected_iteration, mut evaluation) =
+        (last_file.clone(), None, last_policy);
+    if spec.eval.best_checkpoint {
+        // A long training can peak and then degrade (seen here once the command outgrew the
+        // policy): keep the checkpoint whose training episodes went fastest, as people pick
+        // checkpoints from their logs, and score it on the same held episodes.
+        let mut cps = checkpoints(&out.join("checkpoints"))?;
+        cps.push((stats.iterations.len() as u64, last_file.clone()));
+        if let Some((n, path)) = stats.best_checkpoint(&cps, 100)
+            && path != &last_file
+        {
+            evaluation = evaluate(spec, robot, path, terrain)?;
+            policy = path.clone();
+            selected_iteration = Some(*n);
+        }
+    }
+    let mut terrains = Vec::new();
+    for &kind in &spec.eval.terrains {
+        let e = if kind == terrain {
+            evaluation
+        } else {
+            evaluate(spec, robot, &policy, kind)?
+        };
+        terrains.push((kind, e));
+    }
+    Ok(TrainedJob {
+        trained,
+        policy,
+        selected_iteration,
+        last_policy,
+        evaluation,
+        terrains,
+        learning_auc: stats.learning_auc(),
+        human_corr: stats.mean_human_corr(),
+    })
+}
+
+/// Held evaluation: deterministic actions on episodes seeded apart from training.
+fn evaluate(
+    spec: &JobSpec,
+    robot: &RobotSpec,
+    policy: &Path,
+    terrain: TerrainKind,
+) -> Result<FitnessStats, SearchError> {
+    let err = |e: stride_rl::RlError| SearchError::Eval {
+        policy: policy.to_path_buf(),
+        reason: e.to_string(),
+    };
+    let ckpt = Checkpoint::load(policy).map_err(err)?;
+    let p = &spec.eval;
+    let cfg = EvalConfig {
+        terrain,
+        level: 0,
+        episodes: p.episodes,
+        episode_length: p.episode_length_s,
+        seed: p.seed,
+        threads: p.threads,
+        target_speed: p.target_speed,
+        command: Some(p.command),
+        record: false,
+    };
+    Ok(stride_rl::evaluate(&ckpt, robot.clone(), &cfg)
+        .map_err(err)?
+        .fitness)
+}
+
+/// The checkpoints of a training (`iter_NNNNNN.json`: iterations done, path), in order.
+fn checkpoints(dir: &Path) -> Result<Vec<(u64, PathBuf)>, SearchError> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(out);
+    };
+    for e in entries {
+        let p = e.map_err(io(dir))?.path();
+        let n = p
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.strip_prefix("iter_"))
+            .and_then(|s| s.parse::<u64>().ok());
+        if let Some(n) = n {
+            out.push((n, p));
+        }
+    }
+    out.sort();
+    Ok(out)
+}
