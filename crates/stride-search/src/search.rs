@@ -50,13 +50,15 @@ impl CheckCandidate for Checker {
     }
 }
 
-/// What a run uses to check and train candidates. [`run`] and [`resume`] build them from the
-/// run's settings; a test gives its own.
+/// What a run asks, checks and trains with. [`run`] and [`resume`] build them from the run's
+/// settings; a test gives its own.
 pub struct Services {
-    /// Where trainings run.
-    pub executor: Box<dyn Executor>,
+    /// The LLM.
+    pub backend: Box<dyn ChatBackend>,
     /// How candidates are checked.
     pub checker: Box<dyn CheckCandidate>,
+    /// Where trainings run.
+    pub executor: Box<dyn Executor>,
 }
 
 /// The run's resolved settings inside its directory.

@@ -134,16 +134,20 @@ impl<'a> Runner<'a> {
             (None, Some(p)) => Some(std::fs::read_to_string(p).map_err(io(p))?),
             (None, None) => None,
         };
-        let backend = cfg.llm.build(cfg.seed)?;
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let store = Store::open(dir)?;
         let elapsed_before = store
             .meta("elapsed_s")?
             .and_then(|v| v.parse().ok())
             .unwrap_or(0.0);
-        let Services { executor, checker } = match services {
+        let Services {
+            backend,
+            checker,
+            executor,
+        } = match services {
             Some(s) => s,
             None => Services {
+                backend: cfg.llm.build(cfg.seed)?,
                 executor: executor_for(&cfg, dir, worker_exe),
                 checker: Box::new(Checker {
                     compiler: Compiler::default(),
