@@ -27,3 +27,6 @@ if [ ! -f "$stamp" ]; then
     "numpy>=1.26,<3" "onnxruntime>=1.17,<2" "onnx>=1.15,<2" "tensorboard>=2.15,<3" "tbparse==0.0.9"
   touch "$stamp"
 fi
+
+# A real single-host Slurm for the executor's test (slurm-wlm and munge from Debian).
+"$root/scripts/setup-slurm.sh"

@@ -48,6 +48,11 @@ pub struct RunArgs {
     /// depend on it.
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
+    /// Where trainings run: local (child processes here, J at a time), slurm (sbatch job arrays;
+    /// `[executor.slurm]` of the config) or ray (a Ray cluster's Jobs API; `[executor.ray]`)
+    /// [default: local].
+    #[arg(long, value_name = "local|slurm|ray")]
+    executor: Option<stride_search::ExecutorKind>,
     /// Where the kernel lacks a sandbox layer: warn and go on, or refuse to run [default: warn].
     #[arg(long, value_name = "warn|refuse")]
     missing_sandbox_layers: Option<stride_search::MissingLayers>,
@@ -159,6 +164,7 @@ impl RunArgs {
         set!(budget.eval_episodes = self.eval_episodes);
         set!(budget.threads = self.threads);
         set!(sandbox.missing_layers = self.missing_sandbox_layers);
+        set!(executor.kind = self.executor);
         for (slot, v) in [
             (&mut c.init_reward, &self.init_reward),
             (&mut c.feedback_file, &self.feedback_file),

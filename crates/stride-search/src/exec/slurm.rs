@@ -107,34 +107,55 @@ impl SlurmExecutor {
     }
 }
 
-/// Runs a Slurm client command; its stdout, or an error with its stderr.
-fn cli(program: &str, args: &[String]) -> Result<String, SearchError> {
+/// What a Slurm client command printed, and whether it succeeded.
+struct CliOut {
+    status: std::process::ExitStatus,
+    stdout: String,
+    stderr: String,
+}
+
+/// Runs a Slurm client command to its end; the error is that it could not run or hung.
+fn run_cli(program: &str, args: &[String]) -> Result<CliOut, SearchError> {
     let mut cmd = Command::new(program);
     cmd.args(args).stdin(Stdio::null());
     tie_to_parent(&mut cmd);
-    let mut out = String::new();
+    let mut stdout = String::new();
     let end = run_child(
         &mut cmd,
         CLI_WALL,
         &mut |l| {
-            out.push_str(l);
-            out.push('\n');
+            stdout.push_str(l);
+            stdout.push('\n');
         },
         &|| false,
     )
     .map_err(|e| SearchError::Setup(format!("cannot run {program}: {e} (is Slurm installed?)")))?;
-    match end.status {
-        Some(st) if st.success() => Ok(out),
-        Some(st) => Err(SearchError::Setup(format!(
-            "{program} {}: {st}: {}",
-            args.join(" "),
-            stderr_tail(&end.stderr, 3)
-        ))),
-        None => Err(SearchError::Setup(format!(
+    let status = end.status.ok_or_else(|| {
+        SearchError::Setup(format!(
             "{program} did not answer within {} s",
             CLI_WALL.as_secs()
-        ))),
+        ))
+    })?;
+    Ok(CliOut {
+        status,
+        stdout,
+        stderr: end.stderr,
+    })
+}
+
+/// Runs a Slurm client command; its stdout, or an error with what it said.
+fn cli(program: &str, args: &[String]) -> Result<String, SearchError> {
+    let o = run_cli(program, args)?;
+    if o.status.success() {
+        return Ok(o.stdout);
     }
+    Err(SearchError::Setup(format!(
+        "{program} {}: {}: {} {}",
+        args.join(" "),
+        o.status,
+        o.stdout.trim(),
+        stderr_tail(&o.stderr, 3)
+    )))
 }
 
 /// The shell quoting of `s` (single quotes, inner ones escaped).
@@ -196,18 +217,26 @@ impl Executor for SlurmExecutor {
     }
 
     fn state(&self, job: &JobHandle) -> Result<JobState, SearchError> {
-        let out = match cli(
+        let o = run_cli(
             "scontrol",
             &["show".into(), "job".into(), "-o".into(), job.0.clone()],
-        ) {
-            Ok(o) => o,
-            // Slurm forgets a finished job after MinJobAge: the outcome file decides then.
-            Err(e) if e.to_string().contains("Invalid job id") => {
-                return Ok(JobState::Ended(JobEnd::Completed));
-            }
-            Err(e) => return Err(e),
-        };
-        Ok(parse_state(&out))
+        )?;
+        if o.status.success() {
+            return Ok(parse_state(&o.stdout));
+        }
+        let said = format!("{} {}", o.stdout, o.stderr);
+        if said.trim().is_empty() || said.contains("not found") || said.contains("Invalid job id") {
+            // An array task cancelled while queued vanishes at once (scontrol then prints
+            // nothing or "not found"), and a finished job is forgotten after MinJobAge; an
+            // outcome file, if any, still decides.
+            return Ok(JobState::Ended(JobEnd::Cancelled(format!(
+                "Slurm no longer lists job {job} (cancelled while queued, or forgotten after it ended)"
+            ))));
+        }
+        // The controller did not answer (a restart, a timeout): ask again at the next poll; the
+        // wall-time guard still ends a job that never comes back.
+        tracing::warn!("slurm: scontrol show job {job}: {}", said.trim());
+        Ok(JobState::Queued)
     }
 
     fn cancel(&self, job: &JobHandle) -> Result<(), SearchError> {
