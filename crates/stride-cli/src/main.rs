@@ -4,6 +4,7 @@
 mod candidate;
 mod code_bench;
 mod env_cmd;
+mod executor_bench;
 mod export_cmd;
 mod policy_args;
 mod prompt_cmd;
@@ -83,6 +84,8 @@ enum BenchCommand {
     Code(code_bench::CodeBenchArgs),
     /// Worker start-up time with the process limits alone and inside the full sandbox.
     Sandbox(sandbox_bench::SandboxBenchArgs),
+    /// Per-candidate overhead of an executor: submission to the first progress line.
+    Executor(executor_bench::ExecutorBenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -114,6 +117,9 @@ fn main() -> ExitCode {
         Command::Bench {
             command: BenchCommand::Sandbox(a),
         } => sandbox_bench::bench_sandbox(a),
+        Command::Bench {
+            command: BenchCommand::Executor(a),
+        } => executor_bench::bench_executor(a),
         Command::Worker { command } => reward_cmd::worker(command),
         Command::Prompt(a) => prompt_cmd::prompt(a),
         Command::Report(a) => report_cmd::report(a),

@@ -27,7 +27,7 @@ pub struct RunArgs {
     terrain: Option<String>,
     /// stride or eureka [default: stride].
     #[arg(long)]
-    method: Option<String>,
+    method: Option<stride_llm::Method>,
     /// Search iterations [default: 3].
     #[arg(long, value_name = "N")]
     iterations: Option<u32>,

@@ -83,7 +83,7 @@ fn a_tiny_search_trains_as_slurm_jobs_and_a_cancelled_job_fails_its_candidate() 
         ]
         .map(String::from),
     );
-    let mut child = Command::new(env!("CARGO_BIN_EXE_stride"))
+    let child = Command::new(env!("CARGO_BIN_EXE_stride"))
         .args(&args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

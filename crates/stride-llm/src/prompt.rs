@@ -13,12 +13,30 @@ use crate::error::LlmError;
 use crate::task::Task;
 
 /// Which method's prompts to use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Method {
     /// STRIDE: environment code, URDF facts, biomechanics-aware task, statistics-driven reflection.
+    #[default]
     Stride,
     /// The Eureka baseline: environment code and task, Eureka-style policy feedback.
     Eureka,
+}
+
+impl Method {
+    /// Its name in configs and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Stride => "stride",
+            Method::Eureka => "eureka",
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl std::str::FromStr for Method {

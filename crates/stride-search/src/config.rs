@@ -24,7 +24,7 @@ pub struct RunConfig {
     /// task's first terrain.
     pub terrain: Option<String>,
     /// `stride` or `eureka`. Default `stride`.
-    pub method: String,
+    pub method: stride_llm::Method,
     /// Search iterations. Default 3.
     pub iterations: u32,
     /// Reward candidates sampled per iteration (K). Default 4.
@@ -103,7 +103,7 @@ impl Default for RunConfig {
         RunConfig {
             task: PathBuf::from("sprint"),
             terrain: None,
-            method: "stride".into(),
+            method: stride_llm::Method::Stride,
             iterations: 3,
             samples: 4,
             population: 1,
@@ -335,12 +335,6 @@ impl RunConfig {
                 reason,
             })
         };
-        if self.method != "stride" && self.method != "eureka" {
-            return bad(
-                "method",
-                format!("`{}` is not stride or eureka", self.method),
-            );
-        }
         for (f, v, lo, hi) in [
             ("iterations", self.iterations as f64, 0.0, 1000.0),
             ("samples", self.samples as f64, 1.0, 256.0),

@@ -63,6 +63,32 @@ impl std::str::FromStr for ExecutorKind {
     }
 }
 
+/// The executor `cfg` names: local child processes (`jobs` at a time), Slurm (its batch scripts
+/// and logs under `run_dir/slurm`) or Ray; all run `exe` as the job runner.
+pub fn from_config(
+    cfg: &ExecutorConfig,
+    jobs: usize,
+    exe: &std::path::Path,
+    run_dir: &std::path::Path,
+) -> Box<dyn Executor> {
+    let exe = exe.to_path_buf();
+    match cfg.kind {
+        ExecutorKind::Local => Box::new(local::LocalExecutor::new(exe, jobs)),
+        ExecutorKind::Slurm => Box::new(slurm::SlurmExecutor::new(
+            cfg.slurm.clone(),
+            exe,
+            run_dir.join("slurm"),
+        )),
+        ExecutorKind::Ray => Box::new(ray::RayExecutor::new(
+            cfg.ray.clone(),
+            exe,
+            &run_dir
+                .file_name()
+                .map_or("run".into(), |n| n.to_string_lossy()),
+        )),
+    }
+}
+
 /// An executor's name for a submitted job (a local key, a Slurm job id, a Ray submission id).
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct JobHandle(pub String);
@@ -138,6 +164,8 @@ pub trait JobObserver: Sync {
     fn submitted(&self, index: usize, handle: &JobHandle);
     /// Job `index` logged a training iteration.
     fn progress(&self, index: usize, metrics: &IterationMetrics);
+    /// Job `index` ended with `outcome`, `took` after its submission.
+    fn ended(&self, index: usize, outcome: &JobOutcome, took: Duration);
 }
 
 /// Runs `jobs` on `exec` to their ends; each job's outcome and its time from submission to its
@@ -210,7 +238,9 @@ pub fn run_jobs(
                         observer.progress(i, &m);
                     }
                     let o = collect(&jobs[i], h, end, timed_out[i], exec);
-                    outcomes[i] = Some((o, submitted.elapsed()));
+                    let took = submitted.elapsed();
+                    observer.ended(i, &o, took);
+                    outcomes[i] = Some((o, took));
                 }
             }
         }

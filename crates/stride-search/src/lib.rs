@@ -21,6 +21,7 @@ pub mod exec;
 pub mod feedback;
 pub mod job;
 mod search;
+mod settings;
 mod store;
 mod summary;
 pub mod worker;
@@ -35,6 +36,7 @@ pub use events::{Event, IterationReport, Quiet, SearchObserver};
 pub use exec::{Executor, ExecutorConfig, ExecutorKind, JobEnd, JobHandle, JobState};
 pub use job::{JobOutcome, JobSpec, run_job};
 pub use search::{CONFIG_FILE, CheckCandidate, Services, resume, resume_with, run, run_with};
+pub use settings::Settings;
 pub use store::{STORE_FILE, Store};
 pub use summary::{
     Best, CandidateSummary, FinalSummary, IterationSummary, LlmUse, Scores, Summary, TerrainResult,

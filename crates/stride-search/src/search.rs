@@ -34,9 +34,9 @@ use crate::error::{SearchError, io};
 use crate::events::{Event, SearchObserver};
 use crate::exec::Executor;
 use crate::feedback::FailedCandidate;
+use crate::settings::Settings;
 use crate::store::Store;
 use crate::summary::{Summary, best_of, better};
-use setup::absolutise;
 
 /// Checks a candidate's source before it is trained: validate, compile, smoke test.
 pub trait CheckCandidate: Send + Sync {
@@ -61,7 +61,7 @@ pub struct Services {
     pub executor: Box<dyn Executor>,
 }
 
-/// The run's resolved settings inside its directory.
+/// The run's resolved settings ([`Settings`]) inside its directory.
 pub const CONFIG_FILE: &str = "run.toml";
 
 /// Starts a new run in `dir` (which must not hold one) and runs it to the end; `worker_exe` is
@@ -77,13 +77,12 @@ pub fn run(
 
 /// [`run`] with the given services instead of those the settings name.
 pub fn run_with(
-    mut cfg: RunConfig,
+    cfg: RunConfig,
     dir: &Path,
     worker_exe: &Path,
     services: Option<Services>,
     observer: &dyn SearchObserver,
 ) -> Result<Summary, SearchError> {
-    cfg.validate()?;
     if dir.join(CONFIG_FILE).exists() {
         return Err(SearchError::Config {
             field: "out".into(),
@@ -94,15 +93,10 @@ pub fn run_with(
             ),
         });
     }
-    absolutise(&mut cfg)?;
-    let text = toml::to_string_pretty(&cfg).map_err(|e| SearchError::Config {
-        field: "config".into(),
-        reason: e.to_string(),
-    })?;
+    let settings = Settings::resolve(cfg)?;
     // Every setting is checked before the run directory is made.
-    let runner = Runner::new(cfg, dir, worker_exe, services, observer)?;
-    let path = dir.join(CONFIG_FILE);
-    std::fs::write(&path, text).map_err(io(&path))?;
+    let runner = Runner::new(settings.clone(), dir, worker_exe, services, observer)?;
+    settings.save(&dir.join(CONFIG_FILE))?;
     runner.go()
 }
 
@@ -129,9 +123,7 @@ pub fn resume_with(
             reason: format!("{}: no run here (no {CONFIG_FILE})", dir.display()),
         });
     }
-    let cfg = RunConfig::load(&path)?;
-    cfg.validate()?;
-    Runner::new(cfg, dir, worker_exe, services, observer)?.go()
+    Runner::new(Settings::load(&path)?, dir, worker_exe, services, observer)?.go()
 }
 
 /// Runs `f` on every item, at most `jobs` at a time; results in item order.
@@ -183,6 +175,7 @@ struct Runner<'a> {
     sim: SimConfig,
     terrains: Vec<TerrainKind>,
     human: Option<String>,
+    init_reward: Option<String>,
     observer: &'a dyn SearchObserver,
     started: Instant,
     elapsed_before: f64,
@@ -234,9 +227,8 @@ impl Runner<'_> {
         // member s mod P.
         let mut best: Option<CandidateRecord> = None;
         let mut trained: Vec<CandidateRecord> = Vec::new();
-        if let Some(p) = &self.cfg.init_reward {
+        if let Some(src) = &self.init_reward {
             self.stage(t, "human initialisation".into())?;
-            let src = std::fs::read_to_string(p).map_err(io(p))?;
             let rec = self
                 .fixed_candidates(t, &[(CandidateKind::Init, src.as_str())])?
                 .remove(0);

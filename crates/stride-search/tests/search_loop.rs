@@ -107,6 +107,7 @@ impl CheckCandidate for MarkerChecker {
 struct MarkerExecutor {
     states: Mutex<HashMap<JobHandle, JobState>>,
     submitted: Mutex<Vec<String>>,
+    specs: Mutex<Vec<JobSpec>>,
     batches: AtomicUsize,
     /// The submit call (0-based) that fails, as a crash would.
     crash_at_submit: Option<usize>,
@@ -223,6 +224,7 @@ impl Executor for MarkerExecutor {
             let state = self.run(job);
             self.states.lock().unwrap().insert(h.clone(), state);
             self.submitted.lock().unwrap().push(job.id.clone());
+            self.specs.lock().unwrap().push((*job).clone());
             out.push(h);
         }
         Ok(out)
@@ -320,7 +322,7 @@ impl Fakes {
 
 fn config(method: &str, iterations: u32, samples: u32) -> RunConfig {
     RunConfig {
-        method: method.into(),
+        method: method.parse().unwrap(),
         iterations,
         samples,
         runs: 1,
@@ -603,4 +605,47 @@ fn a_crash_at_any_stage_resumes_without_retraining_or_reasking() {
         assert_eq!(unique.len(), trained, "{stage}");
         assert_eq!(all.len(), trained, "{stage}: a job ran twice: {all:?}");
     }
+}
+
+#[test]
+fn a_resumed_run_keeps_the_settings_it_started_with() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let train = dir.path().join("train.toml");
+    let sim = dir.path().join("sim.toml");
+    std::fs::write(&train, "[ppo]\nnum_envs = 64\n").unwrap();
+    std::fs::write(&sim, "episode_length = 8.0\n").unwrap();
+    let mut cfg = config("stride", 2, 1);
+    cfg.train_config = Some(train.clone());
+    cfg.sim_config = Some(sim.clone());
+    let script = || -> Box<Script> { Box::new(|_, _, _| Some("FIT=0.5".to_string())) };
+    let first = fakes(
+        script(),
+        MarkerExecutor {
+            crash_at_submit: Some(1),
+            ..Default::default()
+        },
+        None,
+    );
+    start(cfg, &run, &first).unwrap_err();
+    // Edited after the start: a resume must not pick these up.
+    std::fs::write(&train, "[ppo]\nnum_envs = 4\n").unwrap();
+    std::fs::write(&sim, "episode_length = 2.0\n").unwrap();
+    let second = fakes(script(), MarkerExecutor::default(), None);
+    resume(&run, &second).unwrap();
+    let specs = second.exec.specs.lock().unwrap().clone();
+    assert_eq!(specs.len(), 2, "iteration 1 and the final training");
+    for s in &specs {
+        assert_eq!(s.train.ppo.num_envs, 64, "{}", s.id);
+        assert_eq!(s.sim.episode_length, 8.0, "{}", s.id);
+    }
+    // The saved settings say so too, and a settings file that is not one is refused by name.
+    let saved = stride_search::Settings::load(&run.join(stride_search::CONFIG_FILE)).unwrap();
+    assert_eq!(saved.train.ppo.num_envs, 64);
+    std::fs::write(run.join(stride_search::CONFIG_FILE), "iterations = 3\n").unwrap();
+    let e = resume(&run, &second).unwrap_err().to_string();
+    assert!(
+        e.contains("run.toml") && e.contains("not the settings"),
+        "{e}"
+    );
 }

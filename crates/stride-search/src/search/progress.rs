@@ -32,7 +32,7 @@ impl Runner<'_> {
         let b = &self.cfg.budget;
         let head = SummaryHead {
             run_dir: &self.dir,
-            method: &self.cfg.method,
+            method: self.cfg.method.name(),
             backend: &self.backend.label(),
             task: &self.task.name,
             terrains: &self

@@ -5,6 +5,7 @@
 
 use std::collections::BTreeMap;
 use std::sync::Mutex;
+use std::time::Duration;
 
 use stride_rl::IterationMetrics;
 use stride_sim::TerrainKind;
@@ -85,21 +86,24 @@ impl Runner<'_> {
         })
     }
 
-    /// Trains every checked record of `recs` as one batch and records the outcomes; announces
-    /// every record. Records come back in order.
+    /// Trains every checked record of `recs` as one batch; each outcome is recorded and
+    /// announced as its job ends. Every record is announced; they come back in order.
     pub(super) fn train_all(
         &self,
         mut recs: Vec<CandidateRecord>,
     ) -> Result<Vec<CandidateRecord>, SearchError> {
-        let pending: Vec<usize> = (0..recs.len())
-            .filter(|&i| recs[i].status() == Status::Checked)
-            .collect();
-        let mut outcomes: BTreeMap<usize, (JobOutcome, f64)> = BTreeMap::new();
         let (mut batch, mut at, mut resume) = (Vec::new(), Vec::new(), BTreeMap::new());
-        for &i in &pending {
+        for i in 0..recs.len() {
+            if recs[i].status() != Status::Checked {
+                self.finished(&recs[i])?;
+                continue;
+            }
             let spec = self.job_spec(&recs[i])?;
             if let Some(o) = finished_before(&spec) {
-                outcomes.insert(i, (o, 0.0));
+                // It ended while no orchestrator watched: collected, not run again.
+                recs[i].outcome = outcome_of(o, 0.0);
+                self.store.put_candidate(&recs[i])?;
+                self.finished(&recs[i])?;
                 continue;
             }
             if !self.executor.runs_here()
@@ -110,34 +114,28 @@ impl Runner<'_> {
             at.push(i);
             batch.push(spec);
         }
-        if !batch.is_empty() {
-            let observer = BatchObserver {
-                runner: self,
-                ids: batch.iter().map(|s| s.id.clone()).collect(),
-                resumed: &resume,
-                error: Mutex::new(None),
-            };
-            let got = run_jobs(&*self.executor, &batch, &resume, &observer)?;
-            if let Some(e) = observer
-                .error
-                .into_inner()
-                .unwrap_or_else(|e| e.into_inner())
-            {
-                return Err(e);
-            }
-            for (i, (o, took)) in at.into_iter().zip(got) {
-                outcomes.insert(i, (o, took.as_secs_f64()));
-            }
+        if batch.is_empty() {
+            return Ok(recs);
         }
-        for (i, (o, took)) in outcomes {
-            recs[i].outcome = outcome_of(o, took);
-            self.store.put_candidate(&recs[i])?;
+        let observer = BatchObserver {
+            runner: self,
+            recs: Mutex::new(at.iter().map(|&i| recs[i].clone()).collect()),
+            resumed: &resume,
+            error: Mutex::new(None),
+        };
+        run_jobs(&*self.executor, &batch, &resume, &observer)?;
+        if let Some(e) = lock(&observer.error).take() {
+            return Err(e);
         }
-        for r in &recs {
-            self.finished(r)?;
+        for (i, r) in at.into_iter().zip(lock(&observer.recs).drain(..)) {
+            recs[i] = r;
         }
         Ok(recs)
     }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// The outcome a job's runner wrote before this session, for exactly this job.
@@ -179,33 +177,41 @@ fn outcome_of(o: JobOutcome, took_s: f64) -> Outcome {
     }
 }
 
-/// Tells the run's observer and store what the jobs of a batch do.
+/// Tells the run's observer and store what the jobs of a batch do, as they do it.
 struct BatchObserver<'r, 'a> {
     runner: &'r Runner<'a>,
-    ids: Vec<String>,
+    /// The batch's records, by job index.
+    recs: Mutex<Vec<CandidateRecord>>,
     resumed: &'r BTreeMap<usize, JobHandle>,
+    /// The first error of the store, returned once the batch is over.
     error: Mutex<Option<SearchError>>,
+}
+
+impl BatchObserver<'_, '_> {
+    fn id(&self, index: usize) -> String {
+        lock(&self.recs)[index].id.to_string()
+    }
+
+    fn keep(&self, r: Result<(), SearchError>) {
+        if let Err(e) = r {
+            lock(&self.error).get_or_insert(e);
+        }
+    }
 }
 
 impl JobObserver for BatchObserver<'_, '_> {
     fn submitted(&self, index: usize, handle: &JobHandle) {
         let r = self.runner;
-        let id = &self.ids[index];
-        let noted = if self.resumed.contains_key(&index) {
-            Ok(())
-        } else {
-            r.store
-                .training_started(id)
-                .and_then(|_| r.store.set_meta(&handle_key(id), &handle.0))
-        };
-        if let Err(e) = noted {
-            self.error
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .get_or_insert(e);
+        let id = self.id(index);
+        if !self.resumed.contains_key(&index) {
+            self.keep(
+                r.store
+                    .training_started(&id)
+                    .and_then(|_| r.store.set_meta(&handle_key(&id), &handle.0)),
+            );
         }
         r.observer.event(&Event::Candidate {
-            id,
+            id: &id,
             state: "training",
             detail: format!("{} job {handle}", r.executor.name()),
         });
@@ -213,9 +219,23 @@ impl JobObserver for BatchObserver<'_, '_> {
 
     fn progress(&self, index: usize, m: &IterationMetrics) {
         self.runner.observer.event(&Event::Training {
-            id: &self.ids[index],
+            id: &self.id(index),
             fraction: m.progress,
             speed: m.fitness.mean_speed,
         });
+    }
+
+    fn ended(&self, index: usize, outcome: &JobOutcome, took: Duration) {
+        let rec = {
+            let mut recs = lock(&self.recs);
+            recs[index].outcome = outcome_of(outcome.clone(), took.as_secs_f64());
+            recs[index].clone()
+        };
+        self.keep(
+            self.runner
+                .store
+                .put_candidate(&rec)
+                .and_then(|_| self.runner.finished(&rec)),
+        );
     }
 }
