@@ -93,17 +93,17 @@ impl Runner<'_> {
         mut recs: Vec<CandidateRecord>,
     ) -> Result<Vec<CandidateRecord>, SearchError> {
         let (mut batch, mut at, mut resume) = (Vec::new(), Vec::new(), BTreeMap::new());
-        for i in 0..recs.len() {
-            if recs[i].status() != Status::Checked {
-                self.finished(&recs[i])?;
+        for (i, rec) in recs.iter_mut().enumerate() {
+            if rec.status() != Status::Checked {
+                self.finished(rec)?;
                 continue;
             }
-            let spec = self.job_spec(&recs[i])?;
+            let spec = self.job_spec(rec)?;
             if let Some(o) = finished_before(&spec) {
                 // It ended while no orchestrator watched: collected, not run again.
-                recs[i].outcome = outcome_of(o, 0.0);
-                self.store.put_candidate(&recs[i])?;
-                self.finished(&recs[i])?;
+                rec.outcome = outcome_of(o, 0.0);
+                self.store.put_candidate(rec)?;
+                self.finished(rec)?;
                 continue;
             }
             if !self.executor.runs_here()
