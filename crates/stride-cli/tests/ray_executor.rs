@@ -14,14 +14,12 @@ mod common;
 
 use std::io::{Read, Write};
 use std::net::TcpStream;
-use std::path::Path;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use stride_reward::FailureClass;
 use stride_search::{Status, Store};
 
-use common::search::tiny;
+use common::search::{job_handle, spawn_cluster_run};
 
 const HEAD: &str = "127.0.0.1:8265";
 
@@ -47,19 +45,6 @@ fn status(id: &str) -> String {
     v["status"].as_str().unwrap_or("").to_string()
 }
 
-fn handle(run: &Path, id: &str, within: Duration) -> String {
-    let t0 = Instant::now();
-    loop {
-        if let Ok(store) = Store::open(run)
-            && let Ok(Some(h)) = store.meta(&format!("job:{id}"))
-        {
-            return h;
-        }
-        assert!(t0.elapsed() < within, "{id} was never submitted");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
 #[test]
 #[ignore = "needs a Ray head: scripts/setup-ray.sh"]
 fn a_tiny_search_trains_as_ray_jobs_and_a_stopped_job_fails_its_candidate() {
@@ -69,37 +54,14 @@ fn a_tiny_search_trains_as_ray_jobs_and_a_stopped_job_fails_its_candidate() {
     );
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    let mut args = tiny(dir.path(), 20_000);
-    std::fs::write(
-        dir.path().join("run.toml"),
-        format!(
-            "[llm]\nconcurrency = 1\n\n[executor.ray]\naddress = \"http://{HEAD}\"\npoll_s = 0.2\n"
-        ),
-    )
-    .unwrap();
-    args.extend(
-        [
-            "--executor",
-            "ray",
-            "--iterations",
-            "1",
-            "--samples",
-            "2",
-            "--runs",
-            "0",
-            "--no-baselines",
-            "--out",
-            run.to_str().unwrap(),
-        ]
-        .map(String::from),
+    let child = spawn_cluster_run(
+        dir.path(),
+        &run,
+        "ray",
+        2,
+        &format!("[executor.ray]\naddress = \"http://{HEAD}\"\npoll_s = 0.2\n"),
     );
-    let child = Command::new(env!("CARGO_BIN_EXE_stride"))
-        .args(&args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let victim = handle(&run, "flat/i0/s1a0", Duration::from_secs(300));
+    let victim = job_handle(&run, "flat/i0/s1a0", Duration::from_secs(300));
     let t0 = Instant::now();
     while status(&victim) != "RUNNING" {
         assert!(

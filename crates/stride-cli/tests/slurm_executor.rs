@@ -6,14 +6,13 @@
 
 mod common;
 
-use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use stride_reward::FailureClass;
 use stride_search::{CandidateKind, Status, Store};
 
-use common::search::tiny;
+use common::search::{job_handle, spawn_cluster_run};
 
 fn slurm_up() {
     let ok = Command::new("sinfo")
@@ -40,56 +39,21 @@ fn scontrol(handle: &str) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-/// The job handle the run recorded for candidate `id`, once it was submitted.
-fn handle(run: &Path, id: &str, within: Duration) -> String {
-    let t0 = Instant::now();
-    loop {
-        if let Ok(store) = Store::open(run)
-            && let Ok(Some(h)) = store.meta(&format!("job:{id}"))
-        {
-            return h;
-        }
-        assert!(t0.elapsed() < within, "{id} was never submitted");
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
-
 #[test]
 fn a_tiny_search_trains_as_slurm_jobs_and_a_cancelled_job_fails_its_candidate() {
     slurm_up();
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    let mut args = tiny(dir.path(), 20_000);
     // Polled often, so the test is quick; 2 GiB per job fits the CI machine; one task at a time,
     // so the last one is still queued while the first runs.
-    std::fs::write(
-        dir.path().join("run.toml"),
-        "[llm]\nconcurrency = 1\n\n[executor.slurm]\npoll_s = 0.2\nmem_gb = 2\nmax_parallel = 1\n",
-    )
-    .unwrap();
-    args.extend(
-        [
-            "--executor",
-            "slurm",
-            "--iterations",
-            "1",
-            "--samples",
-            "3",
-            "--runs",
-            "0",
-            "--no-baselines",
-            "--out",
-            run.to_str().unwrap(),
-        ]
-        .map(String::from),
+    let child = spawn_cluster_run(
+        dir.path(),
+        &run,
+        "slurm",
+        3,
+        "[executor.slurm]\npoll_s = 0.2\nmem_gb = 2\nmax_parallel = 1\n",
     );
-    let child = Command::new(env!("CARGO_BIN_EXE_stride"))
-        .args(&args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let queued = handle(&run, "flat/i0/s2a0", Duration::from_secs(300));
+    let queued = job_handle(&run, "flat/i0/s2a0", Duration::from_secs(300));
     assert!(
         scontrol(&queued).contains("JobState=PENDING"),
         "{}",
@@ -97,7 +61,7 @@ fn a_tiny_search_trains_as_slurm_jobs_and_a_cancelled_job_fails_its_candidate() 
     );
     let cancel = Command::new("scancel").arg(&queued).output().unwrap();
     assert!(cancel.status.success(), "{cancel:?}");
-    let victim = handle(&run, "flat/i0/s1a0", Duration::from_secs(300));
+    let victim = job_handle(&run, "flat/i0/s1a0", Duration::from_secs(300));
     // Cancelled once it runs (a task cancelled while queued vanishes from Slurm at once; the
     // executor handles that too, but this test wants Slurm's own CANCELLED state).
     let t0 = Instant::now();

@@ -5,23 +5,10 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use serde::Deserialize;
+use stride_rl::IterationMetrics;
 use stride_search::feedback::MAX_METRICS_BYTES;
 
 use crate::RunReportError;
-
-/// The fields of one metrics.jsonl line (`stride_rl::IterationMetrics`) the report plots. Every one
-/// is required: a field the trainer renamed is an error naming the line, never a silent 0. A term
-/// may be `null` (serde_json's spelling of a non-finite mean), which plots no point.
-#[derive(Debug, Deserialize)]
-struct Line {
-    env_steps: u64,
-    reward_terms: BTreeMap<String, Option<f64>>,
-    episodes: usize,
-    mean_speed: f64,
-    command_max: f64,
-    terrain_level: f64,
-}
 
 /// A training's series against environment steps.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -59,24 +46,25 @@ impl Curves {
             if line.trim().is_empty() {
                 continue;
             }
-            let l: Line = serde_json::from_str(line).map_err(|e| RunReportError::Run {
-                path: path.to_path_buf(),
-                reason: format!("line {}: {e}", n + 1),
-            })?;
+            // The trainer's own type: a field it renamed is an error naming the line, never a
+            // silent 0.
+            let l: IterationMetrics =
+                serde_json::from_str(line).map_err(|e| RunReportError::Run {
+                    path: path.to_path_buf(),
+                    reason: format!("line {}: {e}", n + 1),
+                })?;
             let x = l.env_steps as f64;
             let push = |series: &mut Vec<(f64, f64)>, y: f64| {
                 if y.is_finite() {
                     series.push((x, y));
                 }
             };
-            if l.episodes > 0 {
-                push(&mut c.fitness, l.mean_speed);
+            if l.fitness.episodes > 0 {
+                push(&mut c.fitness, l.fitness.mean_speed);
             }
             for (name, v) in l.reward_terms {
-                let series = c.terms.entry(name).or_default();
-                if let Some(v) = v {
-                    push(series, v);
-                }
+                // A non-finite term (read as NaN) plots no point.
+                push(c.terms.entry(name).or_default(), v);
             }
             push(&mut c.command_max, l.command_max);
             push(&mut c.terrain_level, l.terrain_level);
@@ -89,24 +77,38 @@ impl Curves {
 mod tests {
     use super::*;
 
+    fn line(steps: u64, terms: &str, episodes: usize, speed: f64, cmd: f64, level: f64) -> String {
+        let m = IterationMetrics {
+            env_steps: steps,
+            fitness: stride_rl::fitness::FitnessStats {
+                episodes,
+                mean_speed: speed,
+                ..Default::default()
+            },
+            command_max: cmd,
+            terrain_level: level,
+            ..IterationMetrics::default()
+        };
+        let mut v = serde_json::to_value(&m).unwrap();
+        v["reward_terms"] = serde_json::from_str(terms).unwrap();
+        v.to_string()
+    }
+
     #[test]
     fn series_follow_the_lines_and_skip_iterations_without_episodes() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("metrics.jsonl");
-        std::fs::write(
-            &p,
-            concat!(
-                r#"{"env_steps":64,"reward_terms":{"a":1.5,"b":-2},"episodes":0,"mean_speed":0,"command_max":1,"terrain_level":0}"#,
-                "\n",
-                r#"{"env_steps":128,"reward_terms":{"a":2.5},"episodes":3,"mean_speed":0.75,"command_max":1.5,"terrain_level":0.25}"#,
-                "\n"
-            ),
-        )
-        .unwrap();
+        let text = [
+            line(64, r#"{"a":1.5,"b":-2,"c":null}"#, 0, 0.0, 1.0, 0.0),
+            line(128, r#"{"a":2.5}"#, 3, 0.75, 1.5, 0.25),
+        ]
+        .join("\n");
+        std::fs::write(&p, text).unwrap();
         let c = Curves::load(&p).unwrap();
         assert_eq!(c.fitness, vec![(128.0, 0.75)]);
         assert_eq!(c.terms["a"], vec![(64.0, 1.5), (128.0, 2.5)]);
         assert_eq!(c.terms["b"], vec![(64.0, -2.0)]);
+        assert!(c.terms["c"].is_empty());
         assert_eq!(c.command_max, vec![(64.0, 1.0), (128.0, 1.5)]);
         assert_eq!(c.terrain_level, vec![(64.0, 0.0), (128.0, 0.25)]);
         assert_eq!(
@@ -117,11 +119,8 @@ mod tests {
         let e = Curves::load(&p).unwrap_err().to_string();
         assert!(e.contains("metrics.jsonl") && e.contains("line 1"), "{e}");
         // A renamed field is an error, not a curve of zeros.
-        std::fs::write(
-            &p,
-            r#"{"env_steps":64,"reward_terms":{},"episodes":1,"speed":0.5,"command_max":1,"terrain_level":0}"#,
-        )
-        .unwrap();
+        let renamed = line(64, "{}", 1, 0.5, 1.0, 0.0).replace("mean_speed", "speed");
+        std::fs::write(&p, renamed).unwrap();
         let e = Curves::load(&p).unwrap_err().to_string();
         assert!(e.contains("mean_speed"), "{e}");
     }

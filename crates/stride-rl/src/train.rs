@@ -38,7 +38,9 @@ pub struct IterationMetrics {
     pub fps: f64,
     /// Share of this iteration spent collecting the rollout.
     pub collect_share: f64,
-    /// Mean per-step value of each reward term.
+    /// Mean per-step value of each reward term (a non-finite mean is written as `null` and read
+    /// back as NaN).
+    #[serde(deserialize_with = "terms_with_nan")]
     pub reward_terms: BTreeMap<String, f64>,
     /// Mean per-step total reward.
     pub reward: f64,
@@ -59,6 +61,16 @@ pub struct IterationMetrics {
     /// Pearson correlation between the trained reward and the built-in human reward over this
     /// iteration's steps (only with `human_reference`).
     pub human_corr: Option<f64>,
+}
+
+/// Reads reward terms whose non-finite values serde_json wrote as `null`.
+fn terms_with_nan<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<BTreeMap<String, f64>, D::Error> {
+    let m: BTreeMap<String, Option<f64>> = Deserialize::deserialize(d)?;
+    Ok(m.into_iter()
+        .map(|(k, v)| (k, v.unwrap_or(f64::NAN)))
+        .collect())
 }
 
 /// Receives every iteration's metrics (the CLI writes JSONL, TensorBoard and a progress bar).

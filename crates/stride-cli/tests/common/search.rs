@@ -164,3 +164,56 @@ pub fn http_args(base: &str) -> Vec<String> {
     .map(|s| s.to_string())
     .collect()
 }
+
+/// `stride run` of one iteration of `samples` candidates on `executor`, with `executor_toml`
+/// (the `[executor.…]` table) in its config, started in the background.
+pub fn spawn_cluster_run(
+    dir: &Path,
+    run: &Path,
+    executor: &str,
+    samples: u32,
+    executor_toml: &str,
+) -> std::process::Child {
+    let mut args = tiny(dir, 20_000);
+    std::fs::write(
+        dir.join("run.toml"),
+        format!("[llm]\nconcurrency = 1\n\n{executor_toml}"),
+    )
+    .unwrap();
+    args.extend(
+        [
+            "--executor",
+            executor,
+            "--iterations",
+            "1",
+            "--samples",
+            &samples.to_string(),
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--out",
+            run.to_str().unwrap(),
+        ]
+        .map(String::from),
+    );
+    std::process::Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(&args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The executor's handle the run in `run` recorded for candidate `id`, once it was submitted.
+pub fn job_handle(run: &Path, id: &str, within: std::time::Duration) -> String {
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Ok(store) = stride_search::Store::open(run)
+            && let Ok(Some(h)) = store.meta(&format!("job:{id}"))
+        {
+            return h;
+        }
+        assert!(t0.elapsed() < within, "{id} was never submitted");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
