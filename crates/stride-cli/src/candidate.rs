@@ -4,6 +4,7 @@
 
 use anyhow::{Context, Result, bail};
 use stride_reward::{Checker, Compiler, smoke_limits};
+use stride_rl::IterationMetrics;
 use stride_robot::RobotSpec;
 use stride_search::{WorkerJob, run_training};
 
@@ -32,14 +33,16 @@ pub fn train_candidate(job: &WorkerJob, spec: &RobotSpec, quiet: bool) -> Result
     }
     let bar = (!quiet).then(progress_bar);
     let mut on_line = |line: &str| {
-        if let (Some(b), Ok(m)) = (&bar, serde_json::from_str::<serde_json::Value>(line)) {
-            b.set_position((m["progress"].as_f64().unwrap_or(0.0) * 1000.0) as u64);
+        // The worker's own type; a line that is not one (the worker ran candidate code) moves
+        // nothing.
+        if let (Some(b), Ok(m)) = (&bar, serde_json::from_str::<IterationMetrics>(line)) {
+            b.set_position((m.progress.clamp(0.0, 1.0) * 1000.0) as u64);
             b.set_message(format!(
                 "it {} | {:.0} steps/s | speed {:.2} m/s | success {:.0}%",
-                m["iteration"],
-                m["fps"].as_f64().unwrap_or(0.0),
-                m["mean_speed"].as_f64().unwrap_or(0.0),
-                100.0 * m["success_rate"].as_f64().unwrap_or(0.0)
+                m.iteration,
+                m.fps,
+                m.fitness.mean_speed,
+                100.0 * m.fitness.success_rate
             ));
         }
     };

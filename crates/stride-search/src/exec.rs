@@ -139,6 +139,10 @@ pub trait Executor: Send + Sync {
     fn poll_interval(&self) -> Duration;
     /// Whether jobs run on this machine (so a speed measured here predicts them).
     fn runs_here(&self) -> bool;
+    /// How long a job may run before [`run_jobs`] cancels it as timed out.
+    fn time_limit(&self, job: &JobSpec) -> Duration {
+        job_wall(job)
+    }
 }
 
 /// Extra wall time a job gets beyond its training's own limit: the compile, the held
@@ -227,7 +231,7 @@ pub fn run_jobs(
                 JobState::Running => {
                     open += 1;
                     let since = *running_since[i].get_or_insert_with(Instant::now);
-                    if !timed_out[i] && since.elapsed() > job_wall(&jobs[i]) {
+                    if !timed_out[i] && since.elapsed() > exec.time_limit(&jobs[i]) {
                         tracing::warn!("job {h} ({}) ran past its time; cancelling", jobs[i].id);
                         timed_out[i] = true;
                         exec.cancel(h)?;
@@ -285,8 +289,8 @@ fn collect(
         None if timed_out => failed(
             FailureClass::TrainTimedOut,
             format!(
-                "{on} ran past its {} s limit and was cancelled",
-                job_wall(job).as_secs()
+                "{on} ran past its {:.1} s limit and was cancelled",
+                exec.time_limit(job).as_secs_f64()
             ),
         ),
         None => match end {

@@ -102,12 +102,14 @@ impl CheckCandidate for MarkerChecker {
 }
 
 /// Decides each job from its source: `FIT=v` trains to held fitness v, `FAIL=<class>` fails
-/// with that class, `DIE` and `CANCEL` end the job without an outcome.
+/// with that class, `DIE` and `CANCEL` end the job without an outcome, `HANG` runs until it is
+/// cancelled (its time limit is 50 ms).
 #[derive(Default)]
 struct MarkerExecutor {
     states: Mutex<HashMap<JobHandle, JobState>>,
     submitted: Mutex<Vec<String>>,
     specs: Mutex<Vec<JobSpec>>,
+    cancelled: Mutex<Vec<JobHandle>>,
     batches: AtomicUsize,
     /// The submit call (0-based) that fails, as a crash would.
     crash_at_submit: Option<usize>,
@@ -156,6 +158,9 @@ impl MarkerExecutor {
         };
         if job.source.contains("DIE") {
             return JobState::Ended(JobEnd::Died("node lost".into()));
+        }
+        if job.source.contains("HANG") {
+            return JobState::Running;
         }
         if job.source.contains("CANCEL") {
             return JobState::Ended(JobEnd::Cancelled(
@@ -238,7 +243,12 @@ impl Executor for MarkerExecutor {
         }
         Ok(self.states.lock().unwrap()[job].clone())
     }
-    fn cancel(&self, _job: &JobHandle) -> Result<(), SearchError> {
+    fn cancel(&self, job: &JobHandle) -> Result<(), SearchError> {
+        self.cancelled.lock().unwrap().push(job.clone());
+        self.states.lock().unwrap().insert(
+            job.clone(),
+            JobState::Ended(JobEnd::Cancelled("cancelled".into())),
+        );
         Ok(())
     }
     fn poll_interval(&self) -> Duration {
@@ -246,6 +256,9 @@ impl Executor for MarkerExecutor {
     }
     fn runs_here(&self) -> bool {
         false
+    }
+    fn time_limit(&self, _job: &JobSpec) -> Duration {
+        Duration::from_millis(50)
     }
 }
 
@@ -299,6 +312,9 @@ impl Executor for Shared<MarkerExecutor> {
     }
     fn runs_here(&self) -> bool {
         self.0.runs_here()
+    }
+    fn time_limit(&self, job: &JobSpec) -> Duration {
+        self.0.time_limit(job)
     }
 }
 
@@ -366,6 +382,8 @@ fn every_failure_class_is_recorded_and_repaired_up_to_the_cap() {
                     (_, 4, _) => "REJECT=smoke_panic",
                     (_, 5, 0) => return None,
                     (_, 5, _) => "FIT=0.2",
+                    (_, 6, 0) => "HANG",
+                    (_, 6, _) => "FAIL=train_out_of_memory",
                     _ => unreachable!(),
                 }
                 .to_string(),
@@ -374,7 +392,7 @@ fn every_failure_class_is_recorded_and_repaired_up_to_the_cap() {
         MarkerExecutor::default(),
         None,
     );
-    let summary = start(config("stride", 1, 6), &run, &f).unwrap();
+    let summary = start(config("stride", 1, 7), &run, &f).unwrap();
     let store = Store::open(&run).unwrap();
     let class_of = |id: &str| store.candidate(id).unwrap().unwrap().failure_class();
     assert_eq!(class_of("flat/i0/s0a0"), None);
@@ -388,6 +406,19 @@ fn every_failure_class_is_recorded_and_repaired_up_to_the_cap() {
     assert_eq!(class_of("flat/i0/s4a1"), Some(FailureClass::SmokePanic));
     assert_eq!(class_of("flat/i0/s5a0"), Some(FailureClass::Llm));
     assert_eq!(class_of("flat/i0/s5a1"), None);
+    assert_eq!(class_of("flat/i0/s6a0"), Some(FailureClass::TrainTimedOut));
+    assert_eq!(
+        class_of("flat/i0/s6a1"),
+        Some(FailureClass::TrainOutOfMemory)
+    );
+    // The job past its time limit was cancelled by the loop, and says why it failed.
+    assert_eq!(f.exec.cancelled.lock().unwrap().len(), 1);
+    let hung = store.candidate("flat/i0/s6a0").unwrap().unwrap();
+    assert!(
+        hung.message().contains("past its 0.1 s limit"),
+        "{}",
+        hung.message()
+    );
     // The executor's reason reaches the record.
     let died = store.candidate("flat/i0/s3a0").unwrap().unwrap();
     assert!(died.message().contains("node lost"), "{}", died.message());
@@ -400,7 +431,7 @@ fn every_failure_class_is_recorded_and_repaired_up_to_the_cap() {
     // Repairs: the cap is one, so nothing has an attempt 2; each repair quotes its error.
     assert!(store.candidate("flat/i0/s2a2").unwrap().is_none());
     let reqs = f.requests();
-    assert_eq!(reqs.len(), 6 + 5, "6 first replies, 5 repairs");
+    assert_eq!(reqs.len(), 7 + 6, "7 first replies, 6 repairs");
     let repair = |s: u32| {
         reqs.iter()
             .find(|r| {
@@ -423,12 +454,12 @@ fn every_failure_class_is_recorded_and_repaired_up_to_the_cap() {
     assert!(repair(2).contains("(train_diverged)"), "{}", repair(2));
     assert!(repair(3).contains("(train_crashed)") && repair(3).contains("node lost"));
     assert!(repair(4).contains("(extract)"), "{}", repair(4));
-    // Only checked candidates became jobs: s0, s1a1, s2 ×2, s3 ×2, s5a1, and the final.
-    assert_eq!(f.submitted().len(), 8, "{:?}", f.submitted());
-    // Code success counts every decided reply: 3 of 11 trained.
+    // Only checked candidates became jobs: s0, s1a1, s2 ×2, s3 ×2, s5a1, s6 ×2, and the final.
+    assert_eq!(f.submitted().len(), 10, "{:?}", f.submitted());
+    // Code success counts every decided reply: 3 of 13 trained.
     let sc = &summary.scores["flat"];
     assert!(
-        (sc.code_success_rate.unwrap() - 3.0 / 11.0).abs() < 1e-12,
+        (sc.code_success_rate.unwrap() - 3.0 / 13.0).abs() < 1e-12,
         "{sc:?}"
     );
     assert_eq!(sc.best_fitness, Some(0.7));
