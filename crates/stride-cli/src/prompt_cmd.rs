@@ -16,7 +16,7 @@ pub struct PromptArgs {
     task: PathBuf,
     /// Prompt method: stride or eureka.
     #[arg(long, default_value = "stride")]
-    method: String,
+    method: Method,
     /// Training statistics text: print the reflection message built from it as well.
     #[arg(long, value_name = "FILE")]
     feedback: Option<PathBuf>,
@@ -35,7 +35,7 @@ pub struct PromptArgs {
 }
 
 pub fn prompt(a: PromptArgs) -> Result<()> {
-    let method: Method = a.method.parse()?;
+    let method = a.method;
     let task = match Task::builtin(&a.task.to_string_lossy()) {
         Some(t) if !a.task.exists() => t,
         _ => Task::load(&a.task)?,

@@ -59,6 +59,7 @@ fn a_tiny_search_trains_as_ray_jobs_and_a_stopped_job_fails_its_candidate() {
         &run,
         "ray",
         2,
+        100_000,
         &format!("[executor.ray]\naddress = \"http://{HEAD}\"\npoll_s = 0.2\n"),
     );
     let victim = job_handle(&run, "flat/i0/s1a0", Duration::from_secs(300));

@@ -46,11 +46,13 @@ fn a_tiny_search_trains_as_slurm_jobs_and_a_cancelled_job_fails_its_candidate() 
     let run = dir.path().join("run");
     // Polled often, so the test is quick; 2 GiB per job fits the CI machine; one task at a time,
     // so the last one is still queued while the first runs.
+    // Long enough (about 10 s each) that a cancel reaches a running job before it is done.
     let child = spawn_cluster_run(
         dir.path(),
         &run,
         "slurm",
         3,
+        100_000,
         "[executor.slurm]\npoll_s = 0.2\nmem_gb = 2\nmax_parallel = 1\n",
     );
     let queued = job_handle(&run, "flat/i0/s2a0", Duration::from_secs(300));
@@ -135,4 +137,53 @@ fn a_tiny_search_trains_as_slurm_jobs_and_a_cancelled_job_fails_its_candidate() 
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["finished"], true);
+}
+
+#[test]
+fn a_resumed_run_reattaches_to_its_slurm_jobs_instead_of_submitting_them_again() {
+    slurm_up();
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut child = spawn_cluster_run(
+        dir.path(),
+        &run,
+        "slurm",
+        2,
+        100_000,
+        "[executor.slurm]\npoll_s = 0.2\nmem_gb = 2\nmax_parallel = 1\n",
+    );
+    // The orchestrator dies (SIGKILL) while the first task runs and the second is queued; Slurm
+    // keeps both.
+    let first = job_handle(&run, "flat/i0/s0a0", Duration::from_secs(300));
+    let t0 = Instant::now();
+    while !scontrol(&first).contains("JobState=RUNNING") {
+        assert!(t0.elapsed() < Duration::from_secs(300), "{first} never ran");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let second = job_handle(&run, "flat/i0/s1a0", Duration::from_secs(10));
+    let out = Command::new(env!("CARGO_BIN_EXE_stride"))
+        .args(["run", "--media-seconds", "0", "--quiet", "--resume"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    common::assert_success(&out);
+    let store = Store::open(&run).unwrap();
+    for (id, h) in [("flat/i0/s0a0", &first), ("flat/i0/s1a0", &second)] {
+        let c = store.candidate(id).unwrap().unwrap();
+        assert_eq!(c.status(), Status::Trained, "{c:?}");
+        // Submitted once, by the first session; the resume followed the same Slurm job.
+        assert_eq!(
+            store.training_starts(id).unwrap(),
+            1,
+            "{id} was submitted again"
+        );
+        assert_eq!(&store.meta(&format!("job:{id}")).unwrap().unwrap(), h);
+        assert!(
+            scontrol(h).contains("JobState=COMPLETED"),
+            "{}",
+            scontrol(h)
+        );
+    }
 }

@@ -173,9 +173,9 @@ pub trait JobObserver: Sync {
 }
 
 /// Runs `jobs` on `exec` to their ends; each job's outcome and its time from submission to its
-/// end, in order. A job that ends without an
-/// outcome is a failure with the executor's reason; one that runs past [`job_wall`] is cancelled
-/// and fails as timed out. `resume` maps a job index to the handle of a submission still
+/// end, in order. A job that ends without an outcome is a failure with the executor's reason;
+/// one that runs past the executor's [`Executor::time_limit`] is cancelled and fails as timed
+/// out. `resume` maps a job index to the handle of a submission still
 /// running from before (a resumed run re-attaches to it instead of submitting again).
 pub fn run_jobs(
     exec: &dyn Executor,
@@ -198,7 +198,16 @@ pub fn run_jobs(
     }
     let specs: Vec<&JobSpec> = fresh.iter().map(|&i| &jobs[i]).collect();
     if !specs.is_empty() {
-        for (&i, h) in fresh.iter().zip(exec.submit(&specs)?) {
+        let got = exec.submit(&specs)?;
+        if got.len() != specs.len() {
+            return Err(SearchError::Setup(format!(
+                "the {} executor returned {} handles for {} jobs",
+                exec.name(),
+                got.len(),
+                specs.len()
+            )));
+        }
+        for (&i, h) in fresh.iter().zip(got) {
             observer.submitted(i, &h);
             handles[i] = Some(h);
         }

@@ -165,16 +165,17 @@ pub fn http_args(base: &str) -> Vec<String> {
     .collect()
 }
 
-/// `stride run` of one iteration of `samples` candidates on `executor`, with `executor_toml`
-/// (the `[executor.…]` table) in its config, started in the background.
+/// `stride run` of one iteration of `samples` candidates of `steps` each on `executor`, with
+/// `executor_toml` (the `[executor.…]` table) in its config, started in the background.
 pub fn spawn_cluster_run(
     dir: &Path,
     run: &Path,
     executor: &str,
     samples: u32,
+    steps: u64,
     executor_toml: &str,
 ) -> std::process::Child {
-    let mut args = tiny(dir, 20_000);
+    let mut args = tiny(dir, steps);
     std::fs::write(
         dir.join("run.toml"),
         format!("[llm]\nconcurrency = 1\n\n{executor_toml}"),

@@ -159,7 +159,15 @@ impl Executor for RayExecutor {
     }
 
     fn state(&self, job: &JobHandle) -> Result<JobState, SearchError> {
-        let (status, v) = self.call(None, &format!("/api/jobs/{job}"))?;
+        let (status, v) = match self.call(None, &format!("/api/jobs/{job}")) {
+            Ok(a) => a,
+            Err(e) => {
+                // The head did not answer (a restart, the network): ask again at the next poll;
+                // the time limit still ends a job that never comes back.
+                tracing::warn!("{e}");
+                return Ok(JobState::Queued);
+            }
+        };
         if status == 404 {
             return Ok(JobState::Ended(JobEnd::Died(format!(
                 "the Ray cluster does not know job {job}"
