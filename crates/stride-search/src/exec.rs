@@ -24,7 +24,7 @@ use stride_rl::{IterationMetrics, METRICS_FILE};
 
 use crate::error::SearchError;
 use crate::job::{JobOutcome, JobSpec, read_outcome};
-use crate::worker::{GRACE, train_limits};
+use crate::worker::train_limits;
 
 /// `[executor]` of a run config: where trainings run.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -151,15 +151,7 @@ pub const JOB_GRACE: Duration = Duration::from_secs(30 * 60);
 
 /// The wall-time guard of a job once it runs.
 pub fn job_wall(job: &JobSpec) -> Duration {
-    let worker = train_limits(&crate::worker::WorkerJob {
-        source: PathBuf::new(),
-        reward: String::new(),
-        robot: None,
-        sim: job.sim.clone(),
-        train: job.train.clone(),
-        out: PathBuf::new(),
-    });
-    worker.wall + GRACE + JOB_GRACE
+    train_limits(&job.train).wall + JOB_GRACE
 }
 
 /// What [`run_jobs`] reports as jobs move.

@@ -111,11 +111,11 @@ impl Trained {
 pub const GRACE: Duration = Duration::from_secs(120);
 
 /// Limits of a training worker: the wall clock is the time budget plus [`GRACE`].
-pub fn train_limits(job: &WorkerJob) -> Limits {
-    let budget = job.train.max_minutes.map_or(24.0 * 3600.0, |m| m * 60.0);
+pub fn train_limits(train: &TrainConfig) -> Limits {
+    let budget = train.max_minutes.map_or(24.0 * 3600.0, |m| m * 60.0);
     let wall = Duration::from_secs_f64(budget) + GRACE;
     Limits {
-        cpu_seconds: (wall.as_secs_f64() * job.train.threads as f64) as u64 + 60,
+        cpu_seconds: (wall.as_secs_f64() * train.threads as f64) as u64 + 60,
         memory_bytes: 8 << 30,
         wall,
         max_file_bytes: 8 << 30,
@@ -161,7 +161,7 @@ pub fn run_training(
         library,
     };
     std::fs::write(&job_path, serde_json::to_vec_pretty(&launch)?)?;
-    let limits = train_limits(&job);
+    let limits = train_limits(&job.train);
     let mut cmd = Command::new(worker_exe);
     cmd.args(["worker", "train", "--job"])
         .arg(&job_path)
