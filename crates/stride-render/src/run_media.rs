@@ -3,9 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use stride_rl::{Checkpoint, POLICY_FILE};
+use stride_rl::{Checkpoint, POLICY_FILE, checkpoint_path};
 use stride_robot::RobotSpec;
-use stride_search::Summary;
+use stride_search::job::TRAIN_DIR;
+use stride_search::{Store, Summary};
 
 use crate::clip::{ClipCamera, ClipConfig, ClipStats};
 use crate::error::RenderError;
@@ -31,9 +32,10 @@ pub struct TerrainMedia {
 
 /// Draws, for every terrain the final policies were evaluated on, `seconds` of the best final
 /// policy (highest held fitness over the seeds) trained for that terrain, or for the first searched
-/// terrain when none was. Returns one entry per terrain; a terrain that fails does not stop the
-/// others.
+/// terrain when none was: the checkpoint its held evaluation scored. Returns one entry per
+/// terrain; a terrain that fails does not stop the others.
 pub fn render_run_media(run_dir: &Path, summary: &Summary, seconds: f64) -> Vec<TerrainMedia> {
+    let store = Store::open(run_dir).ok();
     let best_policy = |search_terrain: &str| -> Option<PathBuf> {
         let f = summary.final_stage.get(search_terrain)?;
         let (_, best) = f
@@ -41,8 +43,17 @@ pub fn render_run_media(run_dir: &Path, summary: &Summary, seconds: f64) -> Vec<
             .iter()
             .filter_map(|s| s.fitness.map(|v| (v, s)))
             .max_by(|a, b| a.0.total_cmp(&b.0))?;
-        // A candidate's id is its folder; its worker trains into `train/` there.
-        Some(run_dir.join(&best.id).join("train").join(POLICY_FILE))
+        // A candidate's id is its folder, wherever the run directory has moved since; its worker
+        // trains into `train/` there, and its record says which checkpoint was selected.
+        let selected = store
+            .as_ref()
+            .and_then(|s| s.candidate(&best.id).ok().flatten())
+            .and_then(|r| r.statistics()?.selected_iteration);
+        let train = run_dir.join(&best.id).join(TRAIN_DIR);
+        Some(match selected {
+            Some(n) => checkpoint_path(&train, n),
+            None => train.join(POLICY_FILE),
+        })
     };
     let first = summary.final_stage.keys().next().cloned();
     let mut terrains: Vec<String> = summary

@@ -14,6 +14,24 @@ use crate::policy::ActorCritic;
 /// File name of the policy inside a training output folder.
 pub const POLICY_FILE: &str = "policy.json";
 
+/// Folder of the periodic checkpoints inside a training output folder.
+pub const CHECKPOINT_DIR: &str = "checkpoints";
+
+/// The checkpoint a training in `out` saved after `iteration` iterations.
+pub fn checkpoint_path(out: &std::path::Path, iteration: u64) -> std::path::PathBuf {
+    out.join(CHECKPOINT_DIR)
+        .join(format!("iter_{iteration:06}.json"))
+}
+
+/// The iteration of a checkpoint file name (`iter_NNNNNN.json`), if it is one.
+pub fn checkpoint_iteration(path: &std::path::Path) -> Option<u64> {
+    path.file_stem()?
+        .to_str()?
+        .strip_prefix("iter_")?
+        .parse()
+        .ok()
+}
+
 /// A saved policy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -108,5 +126,18 @@ impl Checkpoint {
             return Err(err("contains non-finite parameters".into()));
         }
         Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checkpoint_names_round_trip() {
+        let p = checkpoint_path(std::path::Path::new("out"), 1300);
+        assert_eq!(p, std::path::Path::new("out/checkpoints/iter_001300.json"));
+        assert_eq!(checkpoint_iteration(&p), Some(1300));
+        assert_eq!(checkpoint_iteration(std::path::Path::new("out/policy.json")), None);
     }
 }

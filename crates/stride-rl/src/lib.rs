@@ -46,7 +46,9 @@ mod train;
 
 pub use act::DeterministicPolicy;
 pub use adam::{Adam, clip_grad_norm};
-pub use checkpoint::{Checkpoint, POLICY_FILE};
+pub use checkpoint::{
+    CHECKPOINT_DIR, Checkpoint, POLICY_FILE, checkpoint_iteration, checkpoint_path,
+};
 pub use config::{LrSchedule, PpoConfig, TrainConfig};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use error::RlError;

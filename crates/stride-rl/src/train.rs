@@ -13,7 +13,7 @@ use stride_reward::{Progress, Reward, Terms};
 use stride_robot::RobotSpec;
 use stride_sim::{EpisodeSummary, SimConfig, SimModel, VecEnv};
 
-use crate::checkpoint::{Checkpoint, POLICY_FILE};
+use crate::checkpoint::{Checkpoint, POLICY_FILE, checkpoint_path};
 use crate::config::TrainConfig;
 use crate::curriculum::Curriculum;
 use crate::error::RlError;
@@ -375,10 +375,7 @@ pub fn train(
                 &norm,
                 iteration,
                 env_steps,
-                setup
-                    .out
-                    .join("checkpoints")
-                    .join(format!("iter_{iteration:06}.json")),
+                checkpoint_path(&setup.out, iteration),
             )?;
         }
         last = Some(m);

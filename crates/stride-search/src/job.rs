@@ -9,7 +9,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use stride_reward::{Compiler, Failure, FailureClass};
 use stride_rl::fitness::FitnessStats;
-use stride_rl::{Checkpoint, EvalConfig, METRICS_FILE, POLICY_FILE, TrainConfig};
+use stride_rl::{
+    CHECKPOINT_DIR, Checkpoint, EvalConfig, METRICS_FILE, POLICY_FILE, TrainConfig,
+    checkpoint_iteration,
+};
 use stride_robot::RobotSpec;
 use stride_sim::{SimConfig, TerrainKind};
 
@@ -221,7 +224,7 @@ fn score(
         // A long training can peak and then degrade (seen here once the command outgrew the
         // policy): keep the checkpoint whose training episodes went fastest, as people pick
         // checkpoints from their logs, and score it on the same held episodes.
-        let mut cps = checkpoints(&out.join("checkpoints"))?;
+        let mut cps = checkpoints(&out.join(CHECKPOINT_DIR))?;
         cps.push((stats.iterations.len() as u64, last_file.clone()));
         if let Some((n, path)) = stats.best_checkpoint(&cps, 100)
             && path != &last_file
@@ -289,12 +292,7 @@ fn checkpoints(dir: &Path) -> Result<Vec<(u64, PathBuf)>, SearchError> {
     };
     for e in entries {
         let p = e.map_err(io(dir))?.path();
-        let n = p
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .and_then(|s| s.strip_prefix("iter_"))
-            .and_then(|s| s.parse::<u64>().ok());
-        if let Some(n) = n {
+        if let Some(n) = checkpoint_iteration(&p) {
             out.push((n, p));
         }
     }
