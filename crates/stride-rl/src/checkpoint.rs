@@ -138,6 +138,9 @@ mod tests {
         let p = checkpoint_path(std::path::Path::new("out"), 1300);
         assert_eq!(p, std::path::Path::new("out/checkpoints/iter_001300.json"));
         assert_eq!(checkpoint_iteration(&p), Some(1300));
-        assert_eq!(checkpoint_iteration(std::path::Path::new("out/policy.json")), None);
+        assert_eq!(
+            checkpoint_iteration(std::path::Path::new("out/policy.json")),
+            None
+        );
     }
 }

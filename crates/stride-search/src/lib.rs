@@ -1,7 +1,8 @@
 //! The STRIDE search loop (the paper's Algorithm 1): an LLM writes K reward candidates per
-//! iteration; each is extracted, validated, compiled and smoke-tested, trained with PPO in a
-//! sandboxed worker process (J at a time), and scored with the ground-truth fitness on held
-//! evaluation episodes; the best so far is reflected on — every component's statistics, the task
+//! iteration; each is extracted, validated, compiled and smoke-tested, then the checked ones are
+//! trained with PPO as jobs on an [`Executor`] (local processes J at a time, Slurm, Ray), each in
+//! a sandboxed worker process, and scored with the ground-truth fitness on held evaluation
+//! episodes by the job runner; the best so far is reflected on — every component's statistics, the task
 //! score, success, falls, correlations, the errors of failed candidates, a human's remarks — and
 //! the next iteration revises it. Failed candidates get a capped repair retry. A final stage
 //! trains the best reward longer with a command and terrain curriculum over R seeds. The Eureka

@@ -4,7 +4,8 @@
 //!
 //! This file holds the entry points and the loop's control (terrains, iterations, repairs,
 //! population); its child modules hold one idea each: `setup`, `conversation` with the LLM,
-//! the candidate `pipeline`, `training` and held evaluation, `reflection`, the `stages` beside
+//! the candidate `pipeline` before training, `training` (a step's jobs as one batch on the
+//! executor, their outcomes recorded), `reflection`, the `stages` beside
 //! the iterations (baselines, initialisation, final), `progress` (stage and summary) and the
 //! iteration `report`.
 

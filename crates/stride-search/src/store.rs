@@ -1,7 +1,8 @@
 //! The run store: one SQLite database per run directory (`stride.db`), written after every step so
 //! a run killed at any point resumes where it stopped. Replies are keyed by where they were asked
-//! (terrain, iteration, sample, attempt), candidates by their id; a finished candidate is never
-//! trained again and a recorded reply is never asked again.
+//! (terrain, iteration, sample, attempt), candidates by their id (each one typed
+//! [`CandidateRecord`], stored whole and read back with the same type); a finished candidate is
+//! never trained again and a recorded reply is never asked again.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
