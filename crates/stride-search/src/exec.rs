@@ -312,6 +312,12 @@ fn collect(
     }
 }
 
+/// The shell quoting of `s` (single quotes, inner ones escaped), for the command lines the
+/// cluster executors hand to a shell (a Slurm batch script, a Ray entrypoint).
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
 /// Largest progress line taken from a metrics file \[bytes\]; a real one is about 2 KiB.
 const MAX_PROGRESS_LINE: usize = 64 * 1024;
 
@@ -366,5 +372,13 @@ impl Tail {
             self.partial.clear();
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn quoting_survives_a_quote() {
+        assert_eq!(super::quote("a'b c"), r"'a'\''b c'");
     }
 }

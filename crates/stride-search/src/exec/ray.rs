@@ -11,8 +11,7 @@ use std::time::Duration;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-use super::slurm::quote;
-use super::{Executor, JobEnd, JobHandle, JobState};
+use super::{Executor, JobEnd, JobHandle, JobState, quote};
 use crate::error::SearchError;
 use crate::job::{JobSpec, SPEC_FILE};
 

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use stride_reward::child::{run_child, stderr_tail};
 use stride_reward::sandbox::tie_to_parent;
 
-use super::{Executor, JobEnd, JobHandle, JobState, job_wall};
+use super::{Executor, JobEnd, JobHandle, JobState, job_wall, quote};
 use crate::error::{SearchError, io};
 use crate::job::{JobSpec, SPEC_FILE};
 
@@ -156,11 +156,6 @@ fn cli(program: &str, args: &[String]) -> Result<String, SearchError> {
         o.stdout.trim(),
         stderr_tail(&o.stderr, 3)
     )))
-}
-
-/// The shell quoting of `s` (single quotes, inner ones escaped).
-pub(crate) fn quote(s: &str) -> String {
-    format!("'{}'", s.replace('\'', r"'\''"))
 }
 
 impl Executor for SlurmExecutor {
@@ -312,6 +307,5 @@ mod tests {
             parse_state(&line("OUT_OF_MEMORY")),
             JobState::Ended(JobEnd::Died(_))
         ));
-        assert_eq!(quote("a'b c"), r"'a'\''b c'");
     }
 }
