@@ -16,6 +16,7 @@ mod run_cmd;
 mod sandbox_bench;
 mod search_board;
 mod train_cmd;
+mod walk_bench;
 
 use std::process::ExitCode;
 
@@ -86,6 +87,8 @@ enum BenchCommand {
     Sandbox(sandbox_bench::SandboxBenchArgs),
     /// Per-candidate overhead of an executor: submission to the first progress line.
     Executor(executor_bench::ExecutorBenchArgs),
+    /// Time until the human reward's policy first walks, per training variant, terrain and seed.
+    Walk(walk_bench::WalkBenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -120,6 +123,9 @@ fn main() -> ExitCode {
         Command::Bench {
             command: BenchCommand::Executor(a),
         } => executor_bench::bench_executor(a),
+        Command::Bench {
+            command: BenchCommand::Walk(a),
+        } => walk_bench::bench_walk(a),
         Command::Worker { command } => reward_cmd::worker(command),
         Command::Prompt(a) => prompt_cmd::prompt(a),
         Command::Report(a) => report_cmd::report(a),

@@ -80,7 +80,9 @@ pub struct EvalArgs {
     json: bool,
 }
 
-fn read_toml<T: serde::de::DeserializeOwned + Default>(path: Option<&PathBuf>) -> Result<T> {
+pub(crate) fn read_toml<T: serde::de::DeserializeOwned + Default>(
+    path: Option<&PathBuf>,
+) -> Result<T> {
     let Some(path) = path else {
         return Ok(T::default());
     };

@@ -17,6 +17,19 @@ pub enum LrSchedule {
     Fixed,
 }
 
+/// How collecting a rollout and learning from one share the machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Pipeline {
+    /// Collect a rollout, then update on it with the policy that collected it (CleanRL, rsl_rl):
+    /// the simulator waits during the update.
+    Sequential,
+    /// Collect the next rollout with the parameters of the previous update while the learner
+    /// updates on the last one, as APPO and Sample Factory do: one update of policy lag, which
+    /// PPO's ratio to the stored log-probabilities of the acting policy accounts for.
+    Overlapped,
+}
+
 /// PPO hyper-parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -75,6 +88,10 @@ pub struct PpoConfig {
     pub clip_actions: f32,
     /// Adam ε. Default 1e-8 (PyTorch, rsl_rl).
     pub adam_eps: f32,
+    /// Also learn from every sample's left–right mirror image (rsl_rl's symmetry data
+    /// augmentation; the map comes from the robot's joint names and axes, and the reward must
+    /// treat both sides alike). Doubles each minibatch. Default false.
+    pub mirror_augmentation: bool,
 }
 
 impl Default for PpoConfig {
@@ -104,6 +121,7 @@ impl Default for PpoConfig {
             obs_clip: 10.0,
             clip_actions: 10.0,
             adam_eps: 1e-8,
+            mirror_augmentation: false,
         }
     }
 }
@@ -190,6 +208,8 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Threads for environments and gradients. Default 2.
     pub threads: usize,
+    /// Collect and update one after the other, or overlapped. Default sequential.
+    pub pipeline: Pipeline,
     /// Forward speed an episode must average to count as a success \[m/s\]. Default 1.0.
     pub target_speed: f64,
     /// Save a checkpoint every this many iterations (and at the end). Default 50.
@@ -210,6 +230,7 @@ impl Default for TrainConfig {
             max_minutes: None,
             seed: 0,
             threads: 2,
+            pipeline: Pipeline::Sequential,
             target_speed: 1.0,
             checkpoint_every: 50,
             curriculum: None,

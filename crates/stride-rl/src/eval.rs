@@ -60,6 +60,7 @@ pub fn policy_model(
 ) -> Result<Arc<SimModel>, RlError> {
     let mut sim: SimConfig = ckpt.sim.clone();
     sim.terrain.kind = terrain;
+    sim.terrain.mix.clear();
     sim.episode_length = episode_length;
     if let Some(v) = command {
         sim.command.lin_vel_x = [v, v];

@@ -29,6 +29,7 @@ pub mod activation;
 mod adam;
 pub mod bench;
 mod checkpoint;
+mod collect;
 mod config;
 mod curriculum;
 mod error;
@@ -37,28 +38,32 @@ pub mod fitness;
 mod gae;
 pub mod logs;
 pub mod loss;
+mod mirror;
 pub mod mlp;
 mod normalizer;
 mod onnx;
 mod policy;
 mod ppo;
 mod train;
+mod walk;
 
 pub use act::DeterministicPolicy;
 pub use adam::{Adam, clip_grad_norm};
 pub use checkpoint::{
     CHECKPOINT_DIR, Checkpoint, POLICY_FILE, checkpoint_iteration, checkpoint_path,
 };
-pub use config::{LrSchedule, PpoConfig, TrainConfig};
+pub use config::{LrSchedule, Pipeline, PpoConfig, TrainConfig};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use error::RlError;
 pub use eval::{EvalConfig, EvalResult, evaluate, policy_model};
 pub use gae::compute_gae;
 pub use logs::{EventWriter, JsonlWriter, LogError, METRICS_FILE, TrainLogs};
+pub use mirror::Mirror;
 pub use normalizer::Normalizer;
 pub use onnx::{
     ONNX_INPUT, ONNX_IR_VERSION, ONNX_OPSET, ONNX_OUTPUT, export_onnx, onnx_metadata, onnx_model,
 };
 pub use policy::{ActorCritic, CpuPolicy, PolicyNet};
 pub use ppo::{Ppo, RolloutBuffer, UpdateStats};
-pub use train::{IterationMetrics, TrainObserver, TrainSetup, TrainSummary, train};
+pub use train::{Flow, IterationMetrics, TrainObserver, TrainSetup, TrainSummary, train};
+pub use walk::{WalkCheck, WalkCriterion, WalkResult, walk_bench};

@@ -8,6 +8,7 @@ use crate::adam::{Adam, clip_grad_norm};
 use crate::config::{LrSchedule, PpoConfig};
 use crate::gae::compute_gae;
 use crate::loss::{LossConfig, LossStats, Minibatch};
+use crate::mirror::Mirror;
 use crate::policy::PolicyNet;
 
 /// One iteration's rollout, `(num_steps, num_envs)` row-major (`b_` in CleanRL once flattened).
@@ -93,6 +94,7 @@ pub struct Ppo {
     lr: f32,
     grads: Vec<f32>,
     mb: Minibatch,
+    mirror: Option<Mirror>,
 }
 
 impl Ppo {
@@ -104,9 +106,16 @@ impl Ppo {
             lr: cfg.learning_rate,
             grads: vec![0.0; n],
             mb: Minibatch::default(),
+            mirror: None,
             cfg,
             net,
         }
+    }
+
+    /// A learner whose minibatches also hold each sample's mirror image.
+    pub fn with_mirror(mut self, mirror: Mirror) -> Ppo {
+        self.mirror = Some(mirror);
+        self
     }
 
     /// Current learning rate.
@@ -166,6 +175,9 @@ impl Ppo {
                 }
                 let old_log_std = self.log_std().to_vec();
                 gather(&mut self.mb, buf, &advantages, chunk, no, na);
+                if let Some(m) = &self.mirror {
+                    add_mirror_images(&mut self.mb, m);
+                }
                 if c.norm_adv && c.norm_adv_per_minibatch {
                     normalize(&mut self.mb.advantages);
                 }
@@ -237,6 +249,24 @@ fn gather(
         mb.advantages.push(adv[r]);
         mb.returns.push(buf.returns[r]);
         mb.old_values.push(buf.values[r]);
+    }
+}
+
+/// Appends each row's mirror image: mirrored observation, action and old mean; the same old
+/// log-probability, advantage, return and old value.
+fn add_mirror_images(mb: &mut Minibatch, m: &Mirror) {
+    let rows = mb.len();
+    let (obs, actions, mean) = (mb.obs.clone(), mb.actions.clone(), mb.old_mean.clone());
+    Mirror::extend(&m.obs, &obs, &mut mb.obs);
+    Mirror::extend(&m.actions, &actions, &mut mb.actions);
+    Mirror::extend(&m.actions, &mean, &mut mb.old_mean);
+    for v in [
+        &mut mb.old_log_prob,
+        &mut mb.advantages,
+        &mut mb.returns,
+        &mut mb.old_values,
+    ] {
+        v.extend_from_within(..rows);
     }
 }
 

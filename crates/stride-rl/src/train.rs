@@ -1,5 +1,6 @@
-//! The training loop: collect a rollout on the vectorised environments (rewards evaluated in the
-//! environment threads), update with PPO (gradients on the same threads), report, checkpoint.
+//! The training loop: collect a rollout on the vectorised environments, update with PPO —
+//! one after the other, or the update of the last rollout overlapped with the collection of the
+//! next ([`Pipeline`]) — report, checkpoint.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -9,19 +10,19 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
-use stride_reward::{Progress, Reward, Terms};
+use stride_reward::{Progress, Reward};
 use stride_robot::RobotSpec;
-use stride_sim::{EpisodeSummary, SimConfig, SimModel, VecEnv};
+use stride_sim::{SimConfig, SimModel, VecEnv};
 
 use crate::checkpoint::{Checkpoint, POLICY_FILE, checkpoint_path};
-use crate::config::TrainConfig;
+use crate::collect::Collector;
+use crate::config::{Pipeline, TrainConfig};
 use crate::curriculum::Curriculum;
 use crate::error::RlError;
 use crate::fitness::FitnessStats;
-use crate::loss::gaussian_log_prob;
-use crate::mlp::gaussian;
+use crate::mirror::Mirror;
 use crate::normalizer::Normalizer;
-use crate::policy::{ActorCritic, CpuPolicy};
+use crate::policy::{ActorCritic, CpuPolicy, PolicyNet};
 use crate::ppo::{Ppo, RolloutBuffer, UpdateStats};
 
 /// What one iteration did, as logged to metrics.jsonl and TensorBoard, and read back from them
@@ -77,6 +78,23 @@ fn terms_with_nan<'de, D: serde::Deserializer<'de>>(
 pub trait TrainObserver {
     /// Called after each iteration; an error stops training.
     fn on_iteration(&mut self, m: &IterationMetrics) -> Result<(), String>;
+
+    /// Called after each periodic checkpoint is written to `path` (after `iteration`
+    /// iterations); [`Flow::Stop`] ends training there, as if its budget were spent. An error
+    /// stops training. By default, training goes on.
+    fn on_checkpoint(&mut self, iteration: u64, path: &std::path::Path) -> Result<Flow, String> {
+        let _ = (iteration, path);
+        Ok(Flow::Continue)
+    }
+}
+
+/// Whether training goes on after a checkpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep training.
+    Continue,
+    /// Stop here (the final policy is written as usual).
+    Stop,
 }
 
 /// Where to write checkpoints and what the robot is.
@@ -111,54 +129,6 @@ pub struct TrainSummary {
     pub stopped_by_time: bool,
 }
 
-#[derive(Clone, Default)]
-struct Slot {
-    reward: f32,
-    nonfinite: u64,
-    terms: Terms,
-    sums: Vec<(String, f64)>,
-    reference: Correlation,
-}
-
-/// Running sums for a Pearson correlation.
-#[derive(Clone, Copy, Default)]
-struct Correlation {
-    n: f64,
-    x: f64,
-    y: f64,
-    xx: f64,
-    yy: f64,
-    xy: f64,
-}
-
-impl Correlation {
-    fn add(&mut self, x: f64, y: f64) {
-        self.n += 1.0;
-        self.x += x;
-        self.y += y;
-        self.xx += x * x;
-        self.yy += y * y;
-        self.xy += x * y;
-    }
-
-    fn merge(&mut self, o: &Correlation) {
-        self.n += o.n;
-        self.x += o.x;
-        self.y += o.y;
-        self.xx += o.xx;
-        self.yy += o.yy;
-        self.xy += o.xy;
-    }
-
-    fn value(&self) -> Option<f64> {
-        let cov = self.xy - self.x * self.y / self.n;
-        let vx = self.xx - self.x * self.x / self.n;
-        let vy = self.yy - self.y * self.y / self.n;
-        let r = cov / (vx * vy).sqrt();
-        (self.n > 1.0 && vx > 1e-12 && vy > 1e-12 && r.is_finite()).then_some(r)
-    }
-}
-
 /// Trains a policy on `reward` until the step or time budget is spent.
 pub fn train(
     setup: &TrainSetup,
@@ -174,30 +144,43 @@ pub fn train(
     let shape = ActorCritic::new(no, na, &p.actor_hidden, &p.critic_hidden);
     let mut rng = Pcg64::seed_from_u64(cfg.seed ^ 0x5EED_0FAC_7000);
     let params = shape.init(p.init_noise_std, &mut rng);
+    // Overlapped: the acting copy of the network holds the parameters of the previous update
+    // while the learner computes the next ones, and the learner shuffles from its own stream so
+    // the result does not depend on which side finishes first.
+    let mut actor = (cfg.pipeline == Pipeline::Overlapped)
+        .then(|| CpuPolicy::new(shape.clone(), params.clone(), 1));
+    let mut learner_rng = Pcg64::seed_from_u64(cfg.seed ^ 0x5EED_0FAC_7001);
     let mut ppo = Ppo::new(
         p.clone(),
         Box::new(CpuPolicy::new(shape.clone(), params, cfg.threads)),
     );
-    let mut norm = Normalizer::new(no, p.obs_clip);
-    let mut buf = RolloutBuffer::default();
-    let mut slots = vec![Slot::default(); ne];
-    let (mut obs, mut mean, mut value) = (
-        vec![0.0f32; ne * no],
-        vec![0.0f32; ne * na],
-        vec![0.0f32; ne],
+    let mirror = if p.mirror_augmentation {
+        let m = Mirror::of(&setup.spec)?;
+        ppo = ppo.with_mirror(m.clone());
+        Some(m.obs)
+    } else {
+        None
+    };
+    let curriculum = cfg
+        .curriculum
+        .clone()
+        .map(|c| Curriculum::new(c, &mut venv));
+    let mut col = Collector::new(
+        venv,
+        curriculum,
+        reward,
+        cfg.human_reference,
+        p.obs_clip,
+        mirror,
     );
-    let mut actions = vec![0.0f32; ne * na];
-    let mut env_actions = vec![0.0f32; ne * na];
+    // `pending`: the overlapped pipeline's last rollout, learned from during the next collection.
+    let (mut buf, mut pending) = (RolloutBuffer::default(), RolloutBuffer::default());
+    let mut pending_values: Option<Vec<f32>> = None;
     let start = Instant::now();
     let (mut env_steps, mut iteration) = (0u64, 0u64);
     let mut success_rate = 0.0;
     let mut last: Option<IterationMetrics> = None;
     let episode_length = model.sim.episode_length;
-    let mut curriculum = cfg
-        .curriculum
-        .clone()
-        .map(|c| Curriculum::new(c, &mut venv));
-    let human = cfg.human_reference.then_some(&stride_reward::HUMAN);
     let save = |ppo: &Ppo, norm: &Normalizer, iteration: u64, env_steps: u64, path: PathBuf| {
         Checkpoint {
             version: 1,
@@ -231,113 +214,47 @@ pub fn train(
             break;
         }
         let t_iter = Instant::now();
-        if let (Some(c), Some(l)) = (&mut curriculum, &last) {
-            c.advance(&l.fitness, &mut venv);
+        if let (Some(c), Some(l)) = (&mut col.curriculum, &last) {
+            c.advance(&l.fitness, &mut col.venv);
         }
         let progress = Progress {
             fraction,
             success_rate,
             iteration: iteration as u32,
         };
-        buf.clear(ne);
-        slots.iter_mut().for_each(|s| {
-            s.sums.clear();
-            s.nonfinite = 0;
-            s.reference = Correlation::default();
-        });
-        let mut episodes: Vec<EpisodeSummary> = Vec::new();
-        for _ in 0..p.num_steps {
-            // ALGO: act with the current policy on normalised observations.
-            obs.copy_from_slice(venv.observations());
-            norm.update(&obs);
-            norm.normalize(&mut obs);
-            ppo.net.act(&obs, ne, &mut mean, &mut value);
-            let log_std = ppo.log_std().to_vec();
-            for e in 0..ne {
-                let row = e * na..(e + 1) * na;
-                for j in 0..na {
-                    let a = mean[e * na + j] + log_std[j].exp() * gaussian(&mut rng) as f32;
-                    actions[e * na + j] = a;
-                    env_actions[e * na + j] = a.clamp(-p.clip_actions, p.clip_actions);
-                }
-                buf.log_probs
-                    .push(gaussian_log_prob(&actions[row.clone()], &mean[row], &log_std) as f32);
+        let (rollout, update, t_collect) = match &mut actor {
+            None => {
+                let rollout = col.collect(p, ppo.net.as_mut(), &progress, &mut buf, &mut rng)?;
+                let t_collect = t_iter.elapsed().as_secs_f64();
+                let update = ppo.update(&mut buf, &rollout.last_values, &mut rng);
+                (rollout, Some(update), t_collect)
             }
-            venv.step_with(&env_actions, &mut slots, |state, _outcome, slot| {
-                slot.terms.clear();
-                let r = reward.evaluate(state, &progress, &mut slot.terms);
-                slot.reward = if r.is_finite() {
-                    r as f32
-                } else {
-                    slot.nonfinite += 1;
-                    0.0
-                };
-                for i in 0..slot.terms.len() {
-                    let (name, v) = (slot.terms.name(i), slot.terms.value(i));
-                    match slot.sums.iter_mut().find(|(n, _)| n == name) {
-                        Some((_, s)) => *s += v,
-                        None => slot.sums.push((name.to_string(), v)),
-                    }
-                }
-                if let Some(h) = human {
-                    let mut scratch = Terms::default();
-                    let y = h.evaluate(state, &progress, &mut scratch);
-                    if y.is_finite() {
-                        slot.reference.add(slot.reward as f64, y);
-                    }
-                }
-            })?;
-            buf.obs.extend_from_slice(&obs);
-            buf.actions.extend_from_slice(&actions);
-            buf.means.extend_from_slice(&mean);
-            buf.values.extend_from_slice(&value);
-            for (e, o) in venv.outcomes().iter().enumerate() {
-                let mut r = slots[e].reward;
-                if o.truncated {
-                    r += p.gamma * value[e];
-                }
-                buf.rewards.push(r);
-                buf.dones.push(o.done());
+            Some(actor) => {
+                actor.params_mut().copy_from_slice(ppo.net.params());
+                let learn = pending_values.take();
+                let (rollout, update, t_collect) = std::thread::scope(|s| {
+                    let learner = learn.map(|values| {
+                        let (ppo, pending, rng) = (&mut ppo, &mut pending, &mut learner_rng);
+                        s.spawn(move || ppo.update(pending, &values, rng))
+                    });
+                    let rollout = col.collect(p, actor, &progress, &mut buf, &mut rng);
+                    let t_collect = t_iter.elapsed().as_secs_f64();
+                    let update =
+                        learner.map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+                    (rollout, update, t_collect)
+                });
+                let rollout = rollout?;
+                std::mem::swap(&mut buf, &mut pending);
+                pending_values = Some(rollout.last_values.clone());
+                (rollout, update, t_collect)
             }
-            if let Some(c) = &mut curriculum {
-                let finished = venv.finished().to_vec();
-                c.on_step(&finished, &mut venv);
-            }
-            episodes.extend(venv.finished().iter().flatten().copied());
-        }
-        let t_collect = t_iter.elapsed().as_secs_f64();
-        obs.copy_from_slice(venv.observations());
-        norm.normalize(&mut obs);
-        ppo.net.act(&obs, ne, &mut mean, &mut value);
-        let update = ppo.update(&mut buf, &value, &mut rng);
-        let no_finite_gradient = update.applied_minibatches == 0 && update.skipped_minibatches > 0;
-        if no_finite_gradient
-            || !update.loss.loss.is_finite()
-            || ppo.net.params().iter().any(|p| !p.is_finite())
-        {
-            let what = if no_finite_gradient {
-                "every gradient (the rewards overflow 32-bit floats)"
-            } else if update.loss.loss.is_finite() {
-                "the network parameters"
-            } else {
-                "the loss"
-            };
-            return Err(RlError::Diverged {
-                iteration,
-                what: what.into(),
-            });
+        };
+        if let Some(u) = &update {
+            check_finite(u, &ppo, iteration)?;
         }
         env_steps += (ne * p.num_steps) as u64;
         let elapsed = t_iter.elapsed().as_secs_f64();
-
-        let steps = (ne * p.num_steps) as f64;
-        let mut terms: BTreeMap<String, f64> = BTreeMap::new();
-        for s in &slots {
-            for (n, v) in &s.sums {
-                *terms.entry(n.clone()).or_default() += v / steps;
-            }
-        }
-        let fitness = FitnessStats::of(&episodes, episode_length, cfg.target_speed);
+        let fitness = FitnessStats::of(&rollout.episodes, episode_length, cfg.target_speed);
         if fitness.episodes > 0 {
             success_rate = fitness.success_rate;
         }
@@ -345,43 +262,53 @@ pub fn train(
             iteration,
             env_steps,
             elapsed_s: start.elapsed().as_secs_f64(),
-            fps: steps / elapsed,
+            fps: (ne * p.num_steps) as f64 / elapsed,
             collect_share: t_collect / elapsed,
-            reward: buf.rewards.iter().map(|&r| r as f64).sum::<f64>() / steps,
-            reward_terms: terms,
-            nonfinite_rewards: slots.iter().map(|s| s.nonfinite).sum(),
+            reward: rollout.mean_reward,
+            reward_terms: rollout.terms,
+            nonfinite_rewards: rollout.nonfinite,
             fitness,
-            update,
+            // The overlapped pipeline's first iteration has nothing to learn from yet.
+            update: update.unwrap_or(UpdateStats {
+                learning_rate: ppo.learning_rate() as f64,
+                ..UpdateStats::default()
+            }),
             progress: progress_of(env_steps),
-            command_max: match &curriculum {
+            command_max: match &col.curriculum {
                 Some(c) => c.range()[1],
                 None => model.sim.command.lin_vel_x[1],
             },
-            terrain_level: Curriculum::mean_level(&venv),
-            human_corr: human.and_then(|_| {
-                let mut all = Correlation::default();
-                slots.iter().for_each(|s| all.merge(&s.reference));
-                all.value()
-            }),
+            terrain_level: Curriculum::mean_level(&col.venv),
+            human_corr: rollout.human_corr,
         };
         observer.on_iteration(&m).map_err(|e| RlError::Checkpoint {
             path: setup.out.clone(),
             reason: e,
         })?;
         iteration += 1;
-        if iteration % cfg.checkpoint_every == 0 {
-            save(
-                &ppo,
-                &norm,
-                iteration,
-                env_steps,
-                checkpoint_path(&setup.out, iteration),
-            )?;
-        }
         last = Some(m);
+        if iteration % cfg.checkpoint_every == 0 {
+            let path = checkpoint_path(&setup.out, iteration);
+            save(&ppo, &col.norm, iteration, env_steps, path.clone())?;
+            let flow =
+                observer
+                    .on_checkpoint(iteration, &path)
+                    .map_err(|e| RlError::Checkpoint {
+                        path: path.clone(),
+                        reason: e,
+                    })?;
+            if flow == Flow::Stop {
+                break;
+            }
+        }
+    }
+    if let Some(values) = pending_values.take() {
+        // The overlapped pipeline's last rollout has not been learned from yet.
+        let update = ppo.update(&mut pending, &values, &mut learner_rng);
+        check_finite(&update, &ppo, iteration)?;
     }
     let policy = setup.out.join(POLICY_FILE);
-    save(&ppo, &norm, iteration, env_steps, policy.clone())?;
+    save(&ppo, &col.norm, iteration, env_steps, policy.clone())?;
     Ok(TrainSummary {
         iterations: iteration,
         env_steps,
@@ -390,4 +317,26 @@ pub fn train(
         policy,
         stopped_by_time,
     })
+}
+
+/// Stops a training whose update produced a non-finite loss or parameters, naming what.
+fn check_finite(update: &UpdateStats, ppo: &Ppo, iteration: u64) -> Result<(), RlError> {
+    let no_finite_gradient = update.applied_minibatches == 0 && update.skipped_minibatches > 0;
+    if no_finite_gradient
+        || !update.loss.loss.is_finite()
+        || ppo.net.params().iter().any(|p| !p.is_finite())
+    {
+        let what = if no_finite_gradient {
+            "every gradient (the rewards overflow 32-bit floats)"
+        } else if update.loss.loss.is_finite() {
+            "the network parameters"
+        } else {
+            "the loss"
+        };
+        return Err(RlError::Diverged {
+            iteration,
+            what: what.into(),
+        });
+    }
+    Ok(())
 }

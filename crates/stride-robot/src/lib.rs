@@ -16,12 +16,14 @@
 
 mod config;
 mod error;
+mod mirror;
 mod robot;
 mod spec;
 mod urdf;
 
 pub use config::{PdGainsFile, RobotConfig, RobotConfigFile};
 pub use error::RobotError;
+pub use mirror::JointMirror;
 pub use robot::{Geometry, Inertial, Joint, JointKind, JointLimits, Link, Pose, Robot, Shape};
 pub use spec::RobotSpec;
 pub use urdf::{load_urdf, parse_urdf};

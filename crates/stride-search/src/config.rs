@@ -140,6 +140,10 @@ pub struct BudgetConfig {
     pub final_steps: u64,
     /// Wall-time guard of each final training \[min\]. Default 60.
     pub final_minutes: f64,
+    /// Train the final policy on all the task's terrains at once, one block of lanes per kind
+    /// with the level curriculum (legged_gym's terrain types), so one policy serves them all;
+    /// false: on the searched terrain only. Default true.
+    pub final_terrain_mix: bool,
     /// Held evaluation episodes per policy and terrain. Default 32.
     pub eval_episodes: usize,
     /// The reflection lists each statistic every this many training iterations. Default 10.
@@ -161,6 +165,7 @@ impl Default for BudgetConfig {
             candidate_minutes: 10.0,
             final_steps: 4_000_000,
             final_minutes: 60.0,
+            final_terrain_mix: true,
             eval_episodes: 32,
             epoch_freq: 10,
             repair_retries: 1,

@@ -186,7 +186,7 @@ impl BareLoop {
 
 fn reset_bare(m: &SimModel, d: &mut MjData<Arc<MjModel>>) {
     d.reset();
-    let (x, y) = m.terrain.spawn_point(0);
+    let (x, y) = m.terrain.spawn_point(0, 0);
     let z = m.terrain.height(x, y) + m.standing_base_height() + 0.01;
     m.set_default_pose(d, [x, y, z], 0.0);
     d.forward();

@@ -50,6 +50,7 @@ pub struct Env {
     data: MjData<Arc<MjModel>>,
     rng: Pcg64,
     state: State,
+    block: u32,
     level: u32,
     command_x: Option<[f64; 2]>,
     steps: u64,
@@ -64,12 +65,19 @@ const UNLIMITED: f64 = 1e9;
 impl Env {
     /// A new environment, reset, with its own random stream `seed`.
     pub fn new(model: Arc<SimModel>, seed: u64) -> Env {
+        Env::in_block(model, seed, 0)
+    }
+
+    /// A new environment that runs in block `block` of a mixed terrain (clamped to its blocks).
+    pub fn in_block(model: Arc<SimModel>, seed: u64, block: u32) -> Env {
         let data = MjData::new(model.mj.clone());
+        let block = block.min(model.sim.terrain.blocks() - 1);
         let mut env = Env {
             data,
             rng: Pcg64::seed_from_u64(seed),
             state: constant_state(&model),
             model,
+            block,
             level: 0,
             command_x: None,
             steps: 0,
@@ -107,6 +115,11 @@ impl Env {
         self.level
     }
 
+    /// The kind of ground this environment runs on (its block of a mixed terrain).
+    pub fn terrain_kind(&self) -> crate::TerrainKind {
+        self.model.sim.terrain.block_kind(self.block)
+    }
+
     /// Forward speed command range for the next resets, replacing `sim.command.lin_vel_x` (a
     /// velocity curriculum widens it as training goes; `None` restores the configured range).
     pub fn set_command_x(&mut self, range: Option<[f64; 2]>) {
@@ -142,7 +155,7 @@ impl Env {
         let m = self.model.clone();
         let r = &m.sim.reset;
         self.data.reset();
-        let (sx, sy) = m.terrain.spawn_point(self.level);
+        let (sx, sy) = m.terrain.spawn_point(self.block, self.level);
         let y = sy + self.rng.random_range(-1.0..=1.0) * r.lateral;
         let yaw = self.rng.random_range(-1.0..=1.0) * r.yaw;
         let z = m.terrain.height(sx, y) + m.idx.standing_base_height + 0.01;

@@ -17,7 +17,7 @@ use glam::DMat3;
 use stride_robot::{Geometry, Pose, RobotSpec, Shape};
 
 use crate::config::SimConfig;
-use crate::terrain::{Terrain, TerrainKind};
+use crate::terrain::Terrain;
 
 /// Name of the ground geom in the generated model.
 pub const GROUND_GEOM: &str = "ground";
@@ -72,7 +72,7 @@ pub fn build_mjcf(spec: &RobotSpec, terrain: &Terrain, sim: &SimConfig) -> Strin
         x,
         "    <material name=\"ground\" texture=\"checker\" texrepeat=\"1 1\" texuniform=\"true\"/>"
     );
-    if terrain.config.kind != TerrainKind::Flat {
+    if !terrain.is_plane() {
         let (lo, hi) = terrain.height_bounds();
         let span = (hi - lo).max(1e-3);
         let _ = write!(
@@ -117,20 +117,17 @@ pub fn build_mjcf(spec: &RobotSpec, terrain: &Terrain, sim: &SimConfig) -> Strin
         x,
         "    <light pos=\"0 0 4\" dir=\"0 0 -1\" directional=\"true\"/>"
     );
-    match terrain.config.kind {
-        TerrainKind::Flat => {
-            let _ = writeln!(
-                x,
-                "    <geom name=\"{GROUND_GEOM}\" type=\"plane\" size=\"0 0 1\" material=\"ground\" contype=\"1\" conaffinity=\"2\"/>"
-            );
-        }
-        _ => {
-            let (lo, _) = terrain.height_bounds();
-            let _ = writeln!(
-                x,
-                "    <geom name=\"{GROUND_GEOM}\" type=\"hfield\" hfield=\"terrain\" pos=\"0 0 {lo}\" material=\"ground\" contype=\"1\" conaffinity=\"2\"/>"
-            );
-        }
+    if terrain.is_plane() {
+        let _ = writeln!(
+            x,
+            "    <geom name=\"{GROUND_GEOM}\" type=\"plane\" size=\"0 0 1\" material=\"ground\" contype=\"1\" conaffinity=\"2\"/>"
+        );
+    } else {
+        let (lo, _) = terrain.height_bounds();
+        let _ = writeln!(
+            x,
+            "    <geom name=\"{GROUND_GEOM}\" type=\"hfield\" hfield=\"terrain\" pos=\"0 0 {lo}\" material=\"ground\" contype=\"1\" conaffinity=\"2\"/>"
+        );
     }
     write_body(&mut x, spec, &robot.root, None, 2);
     let _ = writeln!(x, "  </worldbody>");

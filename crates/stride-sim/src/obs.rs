@@ -94,9 +94,69 @@ pub fn write_observation(s: &State, out: &mut [f32]) {
     put(phase.cos());
 }
 
+/// The observation's left–right mirror image as a signed permutation: entry `i` of the mirrored
+/// observation is `sign · obs[source]` for `(source, sign) = map[i]`. Polar vectors (gravity,
+/// linear velocity) flip their y component, axial ones (angular velocity) their x and z, the
+/// command its lateral speed and yaw rate, joint blocks swap sides by `joints` (from
+/// `RobotSpec::mirror`), and the gait clock moves half a period, so the foot that the clock puts in
+/// stance swaps sides with the legs.
+pub fn mirror_observation(joints: &[(usize, f64)]) -> Vec<(usize, f32)> {
+    let n = joints.len();
+    let mut map = Vec::with_capacity(observation_size(n));
+    map.extend([(0, 1.0), (1, -1.0), (2, 1.0)]);
+    map.extend([(3, -1.0), (4, 1.0), (5, -1.0)]);
+    map.extend([(6, 1.0), (7, -1.0), (8, 1.0)]);
+    for block in 0..3 {
+        let base = 9 + block * n;
+        map.extend(joints.iter().map(|&(k, s)| (base + k, s as f32)));
+    }
+    let c = 9 + 3 * n;
+    map.extend([(c, 1.0), (c + 1, -1.0), (c + 2, -1.0)]);
+    map.extend([(c + 3, -1.0), (c + 4, -1.0)]);
+    map
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_mirrored_observation_is_the_observation_of_the_mirrored_state() {
+        // Two joints that swap sides (a roll pair, sign −1) and one on the midline (pitch, +1).
+        let joints = [(1, -1.0), (0, -1.0), (2, 1.0)];
+        let n = joints.len();
+        let mut s = State::ZERO;
+        s.num_joints = n as u32;
+        s.projected_gravity = [0.1, -0.2, -0.9];
+        s.base_ang_vel = [1.0, 2.0, 3.0];
+        s.base_lin_vel = [-1.0, 0.5, 0.25];
+        s.joint_pos[..3].copy_from_slice(&[0.3, -0.1, 0.2]);
+        s.joint_vel[..3].copy_from_slice(&[2.0, 1.0, -4.0]);
+        s.action[..3].copy_from_slice(&[0.5, 0.25, -0.125]);
+        s.command = [1.5, -0.5, 0.7];
+        s.gait_phase = 0.125;
+        // The same state seen in the mirror y → −y, by hand.
+        let mut m = s;
+        m.projected_gravity = [0.1, 0.2, -0.9];
+        m.base_ang_vel = [-1.0, 2.0, -3.0];
+        m.base_lin_vel = [-1.0, -0.5, 0.25];
+        m.joint_pos[..3].copy_from_slice(&[0.1, -0.3, 0.2]);
+        m.joint_vel[..3].copy_from_slice(&[-1.0, -2.0, -4.0]);
+        m.action[..3].copy_from_slice(&[-0.25, -0.5, -0.125]);
+        m.command = [1.5, 0.5, -0.7];
+        m.gait_phase = 0.625;
+        let (mut o, mut want) = (
+            vec![0.0f32; observation_size(n)],
+            vec![0.0f32; observation_size(n)],
+        );
+        write_observation(&s, &mut o);
+        write_observation(&m, &mut want);
+        let map = mirror_observation(&joints);
+        let got: Vec<f32> = map.iter().map(|&(k, sign)| sign * o[k]).collect();
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert!((g - w).abs() < 1e-6, "entry {i}: {g} against {w}");
+        }
+    }
 
     #[test]
     fn layout_matches_the_written_observation() {

@@ -3,7 +3,8 @@
 //! The terrain is a strip along +x (the direction of travel) split across y into `levels` lanes of
 //! rising difficulty, as in legged_gym's terrain curriculum: lane `k` has its roughness scaled by
 //! `(k + 1) / levels`, and a curriculum raises an environment's level so its next episode starts in
-//! a harder lane. Heights are sampled on a regular grid and handed to MuJoCo as a heightfield; flat
+//! a harder lane. A terrain may also `mix` kinds, as legged_gym's terrain types: one block of
+//! `levels` lanes per kind, side by side across y, each environment staying in its own block. Heights are sampled on a regular grid and handed to MuJoCo as a heightfield; flat
 //! terrain is a plane (same surface, half the collision cost). [`Terrain::height`] reproduces MuJoCo's
 //! triangulation exactly, so `State.base_height` and `foot_height` are measured against the surface the
 //! robot actually touches.
@@ -67,8 +68,11 @@ impl std::fmt::Display for TerrainKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TerrainConfig {
-    /// Generator. Default flat.
+    /// Generator of every lane, unless `mix` is given. Default flat.
     pub kind: TerrainKind,
+    /// Kinds laid side by side, each a block of `levels` lanes (environment `i` runs in block
+    /// `i mod mix.len()`); empty: one block of `kind`. Default empty.
+    pub mix: Vec<TerrainKind>,
     /// Seed of the random-uniform generator (waves are deterministic). Default 0.
     pub seed: u64,
     /// Extent along x, the direction of travel \[m\]. Default 80 (20 s at 3.5 m/s plus margins).
@@ -113,6 +117,7 @@ impl Default for TerrainConfig {
     fn default() -> Self {
         TerrainConfig {
             kind: TerrainKind::Flat,
+            mix: Vec::new(),
             seed: 0,
             length: 80.0,
             lane_width: 4.0,
@@ -172,6 +177,14 @@ impl TerrainConfig {
             self.cell,
             10.0,
         )?;
+        for (i, k) in self.mix.iter().enumerate() {
+            if self.mix[..i].contains(k) {
+                return Err(SimError::Config {
+                    field: "terrain.mix".into(),
+                    reason: format!("`{k}` is listed twice"),
+                });
+            }
+        }
         let cells = (self.length / self.cell) * (self.width() / self.cell);
         if cells > 4.0e6 {
             return Err(SimError::Config {
@@ -186,7 +199,26 @@ impl TerrainConfig {
 
     /// Total width across all lanes \[m\].
     pub fn width(&self) -> f64 {
-        self.lane_width * self.levels as f64
+        self.lane_width * (self.levels * self.blocks()) as f64
+    }
+
+    /// Blocks of `levels` lanes: one per kind of the mix, else one.
+    pub fn blocks(&self) -> u32 {
+        self.mix.len().max(1) as u32
+    }
+
+    /// The kind of block `b`.
+    pub fn block_kind(&self, b: u32) -> TerrainKind {
+        self.mix.get(b as usize).copied().unwrap_or(self.kind)
+    }
+
+    /// The one kind of every lane, or `None` for a mix of several.
+    pub fn single_kind(&self) -> Option<TerrainKind> {
+        match self.mix.as_slice() {
+            [] => Some(self.kind),
+            [k] => Some(*k),
+            _ => None,
+        }
     }
 }
 
@@ -207,7 +239,7 @@ impl Terrain {
     /// Generates the heights for a validated config.
     pub fn generate(config: &TerrainConfig) -> Terrain {
         let config = config.clone();
-        if config.kind == TerrainKind::Flat {
+        if config.single_kind() == Some(TerrainKind::Flat) {
             return Terrain {
                 config,
                 ncol: 0,
@@ -248,28 +280,43 @@ impl Terrain {
         -self.config.length / 2.0
     }
 
-    /// Centre y of difficulty lane `level` \[m\].
-    pub fn lane_center(&self, level: u32) -> f64 {
-        let c = &self.config;
-        -c.width() / 2.0 + (level.min(c.levels - 1) as f64 + 0.5) * c.lane_width
+    /// Whether the ground is a plane (flat everywhere), not a heightfield.
+    pub fn is_plane(&self) -> bool {
+        self.heights.is_empty()
     }
 
-    /// Where robots spawn in lane `level`: the middle of the flat run-up.
-    pub fn spawn_point(&self, level: u32) -> (f64, f64) {
+    /// Centre y of the lane of difficulty `level` in block `block` \[m\].
+    pub fn lane_center(&self, block: u32, level: u32) -> f64 {
+        let c = &self.config;
+        let lane = block.min(c.blocks() - 1) * c.levels + level.min(c.levels - 1);
+        -c.width() / 2.0 + (lane as f64 + 0.5) * c.lane_width
+    }
+
+    /// Where robots spawn in the lane of difficulty `level` in block `block`: the middle of the
+    /// flat run-up.
+    pub fn spawn_point(&self, block: u32, level: u32) -> (f64, f64) {
         (
             self.x_min() + (self.config.spawn_pad / 2.0).max(0.5),
-            self.lane_center(level),
+            self.lane_center(block, level),
         )
     }
 
-    /// The lane (difficulty level) that contains `y`.
-    pub fn level_at(&self, y: f64) -> u32 {
+    /// The (block, difficulty level) of the lane that contains `y`.
+    pub fn lane_at(&self, y: f64) -> (u32, u32) {
         let c = &self.config;
-        (((y + c.width() / 2.0) / c.lane_width).floor().max(0.0) as u32).min(c.levels - 1)
+        let lanes = c.levels * c.blocks();
+        let lane = (((y + c.width() / 2.0) / c.lane_width).floor().max(0.0) as u32).min(lanes - 1);
+        (lane / c.levels, lane % c.levels)
+    }
+
+    /// The difficulty level of the lane that contains `y`.
+    pub fn level_at(&self, y: f64) -> u32 {
+        self.lane_at(y).1
     }
 
     fn random_patches(&self) -> Option<(usize, usize, Vec<f64>)> {
-        if self.config.kind != TerrainKind::RandomUniform {
+        let c = &self.config;
+        if !(0..c.blocks()).any(|b| c.block_kind(b) == TerrainKind::RandomUniform) {
             return None;
         }
         let ru = &self.config.random_uniform;
@@ -287,13 +334,13 @@ impl Terrain {
     /// The generator's height at a vertex, before MuJoCo sees it.
     fn height_at_vertex(&self, x: f64, y: f64, random: &Option<(usize, usize, Vec<f64>)>) -> f64 {
         let c = &self.config;
-        let level = self.level_at(y);
+        let (block, level) = self.lane_at(y);
         let difficulty = (level + 1) as f64 / c.levels as f64;
         // Blend in over one metre after the run-up, so spawning is on level ground.
         let along = x - self.x_min();
         let ramp = ((along - c.spawn_pad) / 1.0).clamp(0.0, 1.0);
         let tau = std::f64::consts::TAU;
-        let raw = match c.kind {
+        let raw = match c.block_kind(block) {
             TerrainKind::Flat => 0.0,
             TerrainKind::Wave => {
                 c.wave.amplitude

@@ -67,7 +67,8 @@ impl VecEnv {
             None
         };
         let mut envs: Vec<Env> = Vec::with_capacity(num_envs);
-        let make = |i: usize| Env::new(model.clone(), env_seed(seed, i));
+        let blocks = model.sim.terrain.blocks() as usize;
+        let make = |i: usize| Env::in_block(model.clone(), env_seed(seed, i), (i % blocks) as u32);
         match &pool {
             Some(p) => p.install(|| {
                 (0..num_envs)

@@ -93,7 +93,7 @@ fn terrain_is_a_function_of_its_seed_and_levels_rise_in_difficulty() {
             ..TerrainConfig::default()
         });
         let roughness = |level: u32| {
-            let y = t.lane_center(level);
+            let y = t.lane_center(0, level);
             (0..200)
                 .map(|i| t.height(-2.0 + i as f64 * 0.03, y).abs())
                 .fold(0.0, f64::max)
@@ -104,7 +104,7 @@ fn terrain_is_a_function_of_its_seed_and_levels_rise_in_difficulty() {
             "{kind}: roughness by level {r:?}"
         );
         // The spawn pad is level.
-        let (sx, sy) = t.spawn_point(4);
+        let (sx, sy) = t.spawn_point(0, 4);
         assert!(t.height(sx, sy).abs() < 1e-12);
     }
     // Random-uniform heights stay within the range, and on the hardest lane past the run-up
@@ -139,4 +139,75 @@ fn terrain_is_a_function_of_its_seed_and_levels_rise_in_difficulty() {
             .is_empty(),
         "flat terrain is a plane"
     );
+}
+
+#[test]
+fn a_mixed_terrain_lays_its_kinds_side_by_side_and_each_env_keeps_to_its_block() {
+    let mut sim = SimConfig::default();
+    sim.terrain.mix = vec![
+        TerrainKind::Flat,
+        TerrainKind::Wave,
+        TerrainKind::RandomUniform,
+    ];
+    sim.terrain.length = 12.0;
+    sim.validate().unwrap();
+    let t = Terrain::generate(&sim.terrain);
+    let c = &t.config;
+    assert_eq!(c.width(), 3.0 * c.levels as f64 * c.lane_width);
+    // Past the run-up, the flat block is level, the wave block is smooth and the random block is
+    // quantised to its step on its hardest lane; every block is rougher on its harder lanes.
+    let (mut peak, mut off_step) = ([[0.0f64; 5]; 3], [0usize; 3]);
+    for r in 0..t.nrow {
+        for col in 0..t.ncol {
+            let (x, y) = t.vertex(col, r);
+            if x < t.x_min() + c.spawn_pad + 1.0 {
+                continue;
+            }
+            let (b, level) = t.lane_at(y);
+            let h = t.heights[r * t.ncol + col];
+            let p = &mut peak[b as usize][level as usize];
+            *p = p.max(h.abs());
+            let q = h / c.random_uniform.step;
+            if level == c.levels - 1 && (q - q.round()).abs() > 1e-9 {
+                off_step[b as usize] += 1;
+            }
+        }
+    }
+    assert!(
+        peak[0].iter().all(|&p| p == 0.0),
+        "flat block {:?}",
+        peak[0]
+    );
+    for b in [1, 2] {
+        assert!(
+            peak[b].windows(2).all(|w| w[1] > w[0]),
+            "block {b}: {:?}",
+            peak[b]
+        );
+    }
+    assert!(off_step[1] > 100, "waves are not quantised");
+    assert_eq!(
+        off_step[2], 0,
+        "random-uniform heights are multiples of the step"
+    );
+    let model = SimModel::new(RobotSpec::humanoid16(), sim).unwrap();
+    let mut venv = stride_sim::VecEnv::new(model, 6, 1, 0).unwrap();
+    for (i, e) in venv.envs().iter().enumerate() {
+        assert_eq!(e.terrain_kind(), c.mix[i % 3], "env {i}");
+        let (block, level) = t.lane_at(e.state().base_pos[1]);
+        assert_eq!(
+            (block, level),
+            ((i % 3) as u32, 0),
+            "env {i} spawned in its block"
+        );
+    }
+    // Promoted, an environment stays in its block.
+    venv.envs_mut()[4].set_level(3);
+    venv.envs_mut()[4].reset();
+    assert_eq!(t.lane_at(venv.envs()[4].state().base_pos[1]), (1, 3));
+    let twice = vec![TerrainKind::Wave, TerrainKind::Wave];
+    let mut bad = SimConfig::default();
+    bad.terrain.mix = twice;
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("terrain.mix") && e.contains("twice"), "{e}");
 }

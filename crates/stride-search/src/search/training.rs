@@ -56,14 +56,19 @@ impl Runner<'_> {
                 train.total_steps = b.final_steps;
                 train.seed = self.cfg.seed + 1 + r as u64;
                 train.curriculum = Some(train.curriculum.clone().unwrap_or_default());
-                self.task
+                let terrains: Vec<TerrainKind> = self
+                    .task
                     .terrains
                     .iter()
                     .map(|n| {
                         n.parse::<TerrainKind>()
                             .map_err(|e| SearchError::Setup(e.to_string()))
                     })
-                    .collect::<Result<_, _>>()?
+                    .collect::<Result<_, _>>()?;
+                if b.final_terrain_mix && terrains.len() > 1 {
+                    sim.terrain.mix = terrains.clone();
+                }
+                terrains
             }
         };
         Ok(JobSpec {
