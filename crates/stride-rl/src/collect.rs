@@ -169,8 +169,8 @@ impl<'r> Collector<'r> {
             net.act(&self.obs, ne, &mut self.mean, &mut self.value);
             for e in 0..ne {
                 let row = e * na..(e + 1) * na;
-                for j in 0..na {
-                    let a = self.mean[e * na + j] + log_std[j].exp() * gaussian(rng) as f32;
+                for (j, s) in log_std.iter().enumerate() {
+                    let a = self.mean[e * na + j] + s.exp() * gaussian(rng) as f32;
                     self.actions[e * na + j] = a;
                     self.env_actions[e * na + j] = a.clamp(-p.clip_actions, p.clip_actions);
                 }

@@ -475,6 +475,18 @@ fn every_failure_class_is_recorded_and_repaired_up_to_the_cap() {
         .collect();
     assert_eq!(terrains, TerrainKind::ALL);
     assert_eq!(fin.per_terrain.len(), 3);
+    // It trained on all three at once (a block of lanes each), with the level curriculum; the
+    // search candidates trained on the searched terrain alone.
+    let specs = f.exec.specs.lock().unwrap().clone();
+    let (finals, search): (Vec<_>, Vec<_>) = specs.iter().partition(|s| s.eval.best_checkpoint);
+    assert_eq!(finals.len(), 1);
+    assert_eq!(finals[0].sim.terrain.mix, TerrainKind::ALL);
+    assert!(finals[0].train.curriculum.is_some());
+    assert!(
+        search
+            .iter()
+            .all(|s| s.sim.terrain.mix.is_empty() && s.sim.terrain.kind == TerrainKind::Flat)
+    );
 }
 
 /// Iteration 0: s1 best (0.9). Iteration 1: both worse (0.3, 0.4). Iteration 2 then revises the
