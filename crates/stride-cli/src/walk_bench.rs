@@ -103,6 +103,9 @@ pub fn bench_walk(a: WalkBenchArgs) -> Result<()> {
         seed: 1_000_003,
     };
     let mut rows = Vec::new();
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let path = a.out.join("walk.json");
     println!(
         "| variant | terrain | seed | walks after | env steps | held m/s (falls) | loop env steps/s | env alone | loop ÷ env | cores busy |"
     );
@@ -179,12 +182,12 @@ pub fn bench_walk(a: WalkBenchArgs) -> Result<()> {
                     env_steps_per_s: env.env_steps_per_s,
                     result,
                 });
+                // Written after every training, so a benchmark stopped early keeps what it did.
+                std::fs::write(&path, serde_json::to_string_pretty(&rows)?)
+                    .with_context(|| format!("{}: cannot write", path.display()))?;
             }
         }
     }
-    let path = a.out.join("walk.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&rows)?)
-        .with_context(|| format!("{}: cannot write", path.display()))?;
     eprintln!("every check: {}", path.display());
     Ok(())
 }

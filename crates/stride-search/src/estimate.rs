@@ -99,7 +99,9 @@ fn probe(
         })
     };
     let speeds: Vec<Result<f64, SearchError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..copies.max(1)).map(|k| s.spawn(move || one(k))).collect();
+        let handles: Vec<_> = (0..copies.max(1))
+            .map(|k| s.spawn(move || one(k)))
+            .collect();
         handles
             .into_iter()
             .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
