@@ -2,13 +2,15 @@
 //! the update must move the policy mean onto it within a small budget; and a real training run on
 //! the humanoid writes a policy that loads back and evaluates.
 
+mod common;
+
 use rand::{Rng, SeedableRng};
+use stride_rl::TrainObserver;
 use stride_rl::loss::gaussian_log_prob;
 use stride_rl::mlp::gaussian;
 use stride_rl::{
     ActorCritic, Checkpoint, CpuPolicy, EvalConfig, IterationMetrics, Ppo, PpoConfig, RolloutBuffer,
 };
-use stride_rl::{TrainConfig, TrainObserver, TrainSetup};
 
 fn target(x: &[f32]) -> [f32; 2] {
     [0.8 * x[0] - 0.5 * x[1], 0.3 + 0.6 * x[1]]
@@ -94,23 +96,7 @@ impl TrainObserver for Collect {
 #[test]
 fn a_tiny_humanoid_training_writes_metrics_and_a_loadable_policy() {
     let dir = tempfile::tempdir().unwrap();
-    let mut train = TrainConfig {
-        total_steps: 4 * 16 * 8,
-        threads: 2,
-        checkpoint_every: 2,
-        ..TrainConfig::default()
-    };
-    train.ppo.num_envs = 16;
-    train.ppo.num_steps = 8;
-    train.ppo.actor_hidden = vec![32];
-    train.ppo.critic_hidden = vec![32];
-    let setup = TrainSetup {
-        spec: stride_robot::RobotSpec::humanoid16(),
-        robot_dir: None,
-        sim: stride_sim::SimConfig::default(),
-        train,
-        out: dir.path().to_path_buf(),
-    };
+    let setup = common::tiny_setup(dir.path(), 2, 4);
     let mut obs = Collect(Vec::new());
     let summary = stride_rl::train(&setup, &stride_reward::HUMAN, &mut obs).unwrap();
     assert_eq!(summary.iterations, 4);

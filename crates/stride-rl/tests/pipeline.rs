@@ -4,11 +4,13 @@
 //! training; the walk benchmark stops at the first checkpoint that walks; mirror augmentation
 //! makes the policy act alike on both sides.
 
+mod common;
+
 use std::path::Path;
 
 use stride_rl::{
-    Checkpoint, CpuPolicy, Flow, IterationMetrics, Mirror, Pipeline, PolicyNet, TrainConfig,
-    TrainObserver, TrainSetup, WalkCriterion,
+    Checkpoint, CpuPolicy, Flow, IterationMetrics, Mirror, Pipeline, PolicyNet, TrainObserver,
+    TrainSetup, WalkCriterion,
 };
 
 #[derive(Default)]
@@ -38,24 +40,9 @@ impl TrainObserver for Log {
 }
 
 fn setup(dir: &Path, pipeline: Pipeline, threads: usize, iterations: u64) -> TrainSetup {
-    let mut train = TrainConfig {
-        total_steps: iterations * 16 * 8,
-        threads,
-        pipeline,
-        checkpoint_every: 2,
-        ..TrainConfig::default()
-    };
-    train.ppo.num_envs = 16;
-    train.ppo.num_steps = 8;
-    train.ppo.actor_hidden = vec![32];
-    train.ppo.critic_hidden = vec![32];
-    TrainSetup {
-        spec: stride_robot::RobotSpec::humanoid16(),
-        robot_dir: None,
-        sim: stride_sim::SimConfig::default(),
-        train,
-        out: dir.to_path_buf(),
-    }
+    let mut s = common::tiny_setup(dir, threads, iterations);
+    s.train.pipeline = pipeline;
+    s
 }
 
 fn trained(pipeline: Pipeline, threads: usize) -> (Checkpoint, Vec<IterationMetrics>) {
