@@ -90,7 +90,9 @@ pub struct PpoConfig {
     pub adam_eps: f32,
     /// Also learn from every sample's left–right mirror image (rsl_rl's symmetry data
     /// augmentation; the map comes from the robot's joint names and axes, and the reward must
-    /// treat both sides alike). Doubles each minibatch. Default false.
+    /// treat both sides alike). Doubles each minibatch. Default true: the human reward's policy
+    /// walked in 1.2–2.0 M environment steps with it against 2.0–5.2 M without (3 seeds, README
+    /// "Training: time to walk"). A robot without a mirror image needs `false`.
     pub mirror_augmentation: bool,
 }
 
@@ -121,7 +123,7 @@ impl Default for PpoConfig {
             obs_clip: 10.0,
             clip_actions: 10.0,
             adam_eps: 1e-8,
-            mirror_augmentation: false,
+            mirror_augmentation: true,
         }
     }
 }
@@ -208,7 +210,9 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Threads for environments and gradients. Default 2.
     pub threads: usize,
-    /// Collect and update one after the other, or overlapped. Default sequential.
+    /// Collect and update one after the other, or overlapped. Default overlapped: about 1.2× the
+    /// environment steps per second of the sequential loop on 2 threads, with no loss in steps to
+    /// walk (README, "Training: time to walk").
     pub pipeline: Pipeline,
     /// Forward speed an episode must average to count as a success \[m/s\]. Default 1.0.
     pub target_speed: f64,
@@ -230,7 +234,7 @@ impl Default for TrainConfig {
             max_minutes: None,
             seed: 0,
             threads: 2,
-            pipeline: Pipeline::Sequential,
+            pipeline: Pipeline::Overlapped,
             target_speed: 1.0,
             checkpoint_every: 50,
             curriculum: None,

@@ -28,7 +28,7 @@ impl Mirror {
     pub fn of(spec: &RobotSpec) -> Result<Mirror, RlError> {
         let joints = spec.mirror().map_err(|e| RlError::Config {
             field: "ppo.mirror_augmentation".into(),
-            reason: e.to_string(),
+            reason: format!("{e} (set it to false for this robot)"),
         })?;
         Ok(Mirror {
             obs: stride_sim::obs::mirror_observation(&joints.joints),

@@ -144,6 +144,12 @@ fn another_robot_runs_from_its_folder() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/biped6");
     let spec = RobotSpec::load(&dir).unwrap();
     assert_eq!(spec.robot.num_dofs(), 6);
+    // Its sides pair by the `l_` / `r_` prefixes; every joint pitches, so no angle flips.
+    let mirror = spec.mirror().unwrap();
+    assert_eq!(
+        mirror.joints,
+        vec![(3, 1.0), (4, 1.0), (5, 1.0), (0, 1.0), (1, 1.0), (2, 1.0)]
+    );
     let model = SimModel::new(spec, SimConfig::default()).unwrap();
     assert_eq!(model.num_actions(), 6);
     assert_eq!(model.num_observations(), 14 + 18);
