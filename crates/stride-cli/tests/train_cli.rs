@@ -163,7 +163,7 @@ fn tensorboard_reads_every_training_metric_at_its_step() {
             fields.push((format!("reward_terms/{k}"), v.as_f64().unwrap()));
         }
         for (tag, v) in fields {
-            // TensorBoard keeps scalars as f32 (and serde_json may read its f64 print 1 ULP off).
+            // TensorBoard keeps scalars as f32; serde_json reads the f64 exactly (float_roundtrip).
             want.entry(tag).or_default().push((step, v as f32));
         }
     }
