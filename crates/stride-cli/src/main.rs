@@ -33,7 +33,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// The STRIDE loop: LLM-designed rewards, trained, scored, reflected on; then the best trains
-    /// into a sprinting policy. Defaults: sprint task, flat ground, offline proposer, ~15 min.
+    /// into a sprinting policy. Defaults: sprint task, flat ground, offline proposer, ~20 min.
     Run(Box<run_cmd::RunArgs>),
     /// Inspect and benchmark the simulation environment.
     Env {
