@@ -76,7 +76,6 @@ pub struct WalkResult {
 struct Checker<'a> {
     setup: &'a TrainSetup,
     criterion: &'a WalkCriterion,
-    threads: usize,
     checks: Vec<WalkCheck>,
     /// (env steps, elapsed s) of the last iteration.
     last: (u64, f64),
@@ -101,7 +100,7 @@ impl TrainObserver for Checker<'_> {
             episodes: c.episodes,
             episode_length: c.episode_length_s,
             seed: c.seed,
-            threads: self.threads,
+            threads: self.setup.train.threads,
             target_speed: c.target_speed,
             command: Some(c.command),
             record: false,
@@ -143,7 +142,6 @@ pub fn walk_bench(
     let mut checker = Checker {
         setup,
         criterion,
-        threads: setup.train.threads,
         checks: Vec::new(),
         last: (0, 0.0),
         checking: Duration::ZERO,
