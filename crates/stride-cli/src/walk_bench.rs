@@ -21,9 +21,12 @@ pub struct WalkBenchArgs {
     /// Terrains to train and score on (repeat).
     #[arg(long = "terrain", default_values = ["flat", "random-uniform"])]
     terrains: Vec<String>,
-    /// Seeds 0..N.
+    /// Seeds: N of them, from `--first-seed` on.
     #[arg(long, default_value_t = 3)]
     seeds: u64,
+    /// The first seed (to spread one table's seeds over several processes).
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
     /// Environment-step budget of each training: a policy that has not walked by then counts
     /// as not walking.
     #[arg(long, default_value_t = 12_000_000)]
@@ -125,7 +128,7 @@ pub fn bench_walk(a: WalkBenchArgs) -> Result<()> {
                     action_noise: 0.5,
                 },
             )?;
-            for seed in 0..a.seeds {
+            for seed in a.first_seed..a.first_seed.saturating_add(a.seeds) {
                 let mut train = cfg.clone();
                 train.total_steps = a.steps;
                 train.seed = seed;

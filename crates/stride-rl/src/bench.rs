@@ -67,6 +67,7 @@ pub fn bench_update(
         })
         .collect();
     mb.advantages = (0..batch).map(|_| rng.random_range(-1.0..1.0)).collect();
+    mb.weights = vec![1.0; batch];
     mb.old_values = value.clone();
     mb.returns = value
         .iter()

@@ -17,6 +17,21 @@ pub enum LrSchedule {
     Fixed,
 }
 
+/// What PPO's ratio is clipped around when the samples were not acted by the learner as it
+/// stands at the start of the update: lagged rollouts (the overlapped pipeline) and mirror images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClipAnchor {
+    /// The log-probability stored when the sample was acted (a mirror image reuses its source's),
+    /// as rsl_rl does: a sample the learner has since moved away from starts clipped, or outside
+    /// the clip with its gradient unbounded.
+    Acting,
+    /// The learner at the start of the update, each sample weighted by π_learner / π_acting
+    /// truncated at 2 (decoupled PPO, Hilton, Cobbe & Schulman 2021): the trust region is the
+    /// update's own, whatever the lag.
+    Learner,
+}
+
 /// How collecting a rollout and learning from one share the machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -94,6 +109,11 @@ pub struct PpoConfig {
     /// walked in 1.2–2.0 M environment steps with it against 2.0–5.2 M without (3 seeds, README
     /// "Training: time to walk"). A robot without a mirror image needs `false`.
     pub mirror_augmentation: bool,
+    /// What the ratio of lagged samples and mirror images is clipped around. Default `acting`:
+    /// `learner` kept the KL per update at the sequential loop's 0.02–0.035 (against 0.1–0.36) and
+    /// yet the human reward's policy had not walked by 2.0 M steps (0.06 m/s) where `acting`
+    /// walked at 1.2 M (seed 0, README "Training: time to walk").
+    pub clip_anchor: ClipAnchor,
 }
 
 impl Default for PpoConfig {
@@ -124,6 +144,7 @@ impl Default for PpoConfig {
             clip_actions: 10.0,
             adam_eps: 1e-8,
             mirror_augmentation: true,
+            clip_anchor: ClipAnchor::Acting,
         }
     }
 }

@@ -52,7 +52,7 @@ pub use adam::{Adam, clip_grad_norm};
 pub use checkpoint::{
     CHECKPOINT_DIR, Checkpoint, POLICY_FILE, checkpoint_iteration, checkpoint_path,
 };
-pub use config::{LrSchedule, Pipeline, PpoConfig, TrainConfig};
+pub use config::{ClipAnchor, LrSchedule, Pipeline, PpoConfig, TrainConfig};
 pub use curriculum::{Curriculum, CurriculumConfig};
 pub use error::RlError;
 pub use eval::{EvalConfig, EvalResult, evaluate, policy_model};
@@ -64,6 +64,6 @@ pub use onnx::{
     ONNX_INPUT, ONNX_IR_VERSION, ONNX_OPSET, ONNX_OUTPUT, export_onnx, onnx_metadata, onnx_model,
 };
 pub use policy::{ActorCritic, CpuPolicy, PolicyNet};
-pub use ppo::{Ppo, RolloutBuffer, UpdateStats};
+pub use ppo::{Behaviour, MAX_IMPORTANCE_WEIGHT, Ppo, RolloutBuffer, UpdateStats};
 pub use train::{Flow, IterationMetrics, TrainObserver, TrainSetup, TrainSummary, train};
 pub use walk::{WalkCheck, WalkCriterion, WalkResult, walk_bench};

@@ -1,7 +1,9 @@
 //! The PPO loss and its gradient with respect to the network outputs, in closed form per sample.
 //!
 //! loss = policy + value_coef · value − entropy_coef · entropy, each averaged over the minibatch:
-//! - policy = −min(r·Â, clip(r, 1−ε, 1+ε)·Â), r = exp(log π(a|s) − log π_old(a|s));
+//! - policy = −w·min(r·Â, clip(r, 1−ε, 1+ε)·Â), r = exp(log π(a|s) − log π_old(a|s)), where π_old
+//!   is the policy at the start of the update and w its importance weight over the policy that
+//!   acted (decoupled PPO; w = 1 when the two are the same, see `ppo.rs`);
 //! - value = max((V − R)², (V_old + clip(V − V_old, −ε, ε) − R)²) (rsl_rl's clipped value loss);
 //! - entropy of the diagonal Gaussian, Σ (log σ + ½ log 2πe).
 //!
@@ -32,10 +34,14 @@ pub struct Minibatch {
     pub obs: Vec<f32>,
     /// Sampled (unclipped) actions `[B × act]`.
     pub actions: Vec<f32>,
-    /// log π_old(a|s) `[B]`.
+    /// log π_old(a|s) `[B]`: the policy at the start of the update, which the ratio is clipped
+    /// around.
     pub old_log_prob: Vec<f32>,
-    /// Old action means `[B × act]` (for the exact KL).
+    /// π_old's action means `[B × act]` (for the exact KL).
     pub old_mean: Vec<f32>,
+    /// Importance weight of each row's surrogate, π_old(a|s) / π_acting(a|s) truncated `[B]`; 1
+    /// where π_old acted.
+    pub weights: Vec<f32>,
     /// Advantages `[B]` (already normalised if requested).
     pub advantages: Vec<f32>,
     /// Value targets `[B]`.
@@ -131,7 +137,7 @@ pub fn loss_gradients(
         let logp = gaussian_log_prob(a, mu, log_std);
         let log_ratio = logp - mb.old_log_prob[r] as f64;
         let ratio = log_ratio.exp();
-        let adv = mb.advantages[r] as f64;
+        let adv = mb.advantages[r] as f64 * mb.weights[r] as f64;
         let s1 = ratio * adv;
         let clipped = ratio.clamp(1.0 - eps, 1.0 + eps);
         let s2 = clipped * adv;

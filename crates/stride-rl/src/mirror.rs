@@ -1,7 +1,7 @@
 //! Left–right symmetry as data augmentation (rsl_rl's `use_data_augmentation`): every minibatch
-//! also holds each sample's mirror image — mirrored observation and action, the same advantage,
-//! return and old log-probability — so a policy learns both sides of a gait from one side's
-//! experience. The maps come from the robot's joint names and axes ([`RobotSpec::mirror`]); the
+//! also holds each sample's mirror image — mirrored observation and action, the same advantage and
+//! return, and an importance weight for the policy that acted (`ppo.rs`) — so a policy learns both
+//! sides of a gait from one side's experience. The maps come from the robot's joint names and axes ([`RobotSpec::mirror`]); the
 //! reward must treat the two sides alike (the human reward does: its gait clock puts the left foot
 //! in stance for the first half period, the right for the second, and the mirror shifts the clock
 //! by half a period).

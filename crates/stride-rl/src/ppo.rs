@@ -1,13 +1,26 @@
-//! The PPO update: advantages → epochs of shuffled minibatches → clipped loss → global gradient
-//! clipping → Adam → KL-adaptive learning rate. Reads top to bottom like CleanRL's loop.
+//! The PPO update: advantages → the rows to learn from → epochs of shuffled minibatches → clipped
+//! loss → global gradient clipping → Adam → KL-adaptive learning rate. Reads top to bottom like
+//! CleanRL's loop.
+//!
+//! The ratio's anchor π_old is the policy that acted, as in CleanRL, where the learner acted. Two
+//! kinds of rows were acted by another policy: rollouts collected one update behind (the
+//! overlapped pipeline) and mirror images, which no policy acted on. [`ClipAnchor`] decides:
+//! - `Acting` (default, rsl_rl): their stored log-probability (a mirror image reuses its
+//!   source's). The overlapped pipeline then clipped 64–79 % of its rows (32–40 % sequentially)
+//!   and its KL per update climbed from 0.1 to 0.36 within 100 iterations, and it still learned to
+//!   walk sooner.
+//! - `Learner`: the learner at the start of the update, each row's surrogate weighted by
+//!   π_old(a|s) / π_acting(a|s) truncated at [`MAX_IMPORTANCE_WEIGHT`]: decoupled PPO (Hilton,
+//!   Cobbe & Schulman 2021, "Batch size-invariance for policy optimization"). KL per update
+//!   0.02–0.035, clipped rows 27–44 %, and slower to walk (README, "Training: time to walk").
 
 use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
 use crate::adam::{Adam, clip_grad_norm};
-use crate::config::{LrSchedule, PpoConfig};
+use crate::config::{ClipAnchor, LrSchedule, PpoConfig};
 use crate::gae::compute_gae;
-use crate::loss::{LossConfig, LossStats, Minibatch};
+use crate::loss::{LossConfig, LossStats, Minibatch, gaussian_log_prob};
 use crate::mirror::Mirror;
 use crate::policy::PolicyNet;
 
@@ -84,6 +97,31 @@ pub struct UpdateStats {
     pub applied_minibatches: u64,
 }
 
+/// Upper bound of the importance weight π_old / π_acting of a row (V-trace's ρ̄ plays the same
+/// part): a mirror image the acting policy was unlikely to take, or a lagged action the learner
+/// has since made much likelier, cannot dominate a minibatch.
+pub const MAX_IMPORTANCE_WEIGHT: f64 = 2.0;
+
+/// Which policy collected the rollouts [`Ppo::update`] learns from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Behaviour {
+    /// The learner's own parameters at the start of the update (sequential loop).
+    Current,
+    /// The parameters of one update before (overlapped pipeline).
+    OneUpdateBehind,
+}
+
+/// The rows one update learns from: the rollout's samples, then their mirror images if any, each
+/// with the clip's anchor π_old and its importance weight.
+#[derive(Debug, Clone, Default)]
+struct Rows {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    old_mean: Vec<f32>,
+    old_log_prob: Vec<f32>,
+    weights: Vec<f32>,
+}
+
 /// The learner: network, optimiser, learning rate.
 pub struct Ppo {
     /// Settings.
@@ -94,7 +132,9 @@ pub struct Ppo {
     lr: f32,
     grads: Vec<f32>,
     mb: Minibatch,
+    rows: Rows,
     mirror: Option<Mirror>,
+    behaviour: Behaviour,
 }
 
 impl Ppo {
@@ -106,7 +146,9 @@ impl Ppo {
             lr: cfg.learning_rate,
             grads: vec![0.0; n],
             mb: Minibatch::default(),
+            rows: Rows::default(),
             mirror: None,
+            behaviour: Behaviour::Current,
             cfg,
             net,
         }
@@ -115,6 +157,12 @@ impl Ppo {
     /// A learner whose minibatches also hold each sample's mirror image.
     pub fn with_mirror(mut self, mirror: Mirror) -> Ppo {
         self.mirror = Some(mirror);
+        self
+    }
+
+    /// A learner fed rollouts collected by `behaviour`.
+    pub fn with_behaviour(mut self, behaviour: Behaviour) -> Ppo {
+        self.behaviour = behaviour;
         self
     }
 
@@ -163,6 +211,9 @@ impl Ppo {
             clip_value: c.clip_vloss,
         };
         let (no, na) = (self.net.shape().num_obs(), self.net.shape().num_actions());
+        self.fill_rows(buf);
+        // The KL is measured from π_old, whose spread is the one at the start of the update.
+        let old_log_std = self.log_std().to_vec();
         let mb_size = (n / c.num_minibatches).max(1);
         let mut order: Vec<usize> = (0..n).collect();
         let mut stats = UpdateStats::default();
@@ -173,11 +224,7 @@ impl Ppo {
                 if chunk.len() < mb_size / 2 {
                     continue;
                 }
-                let old_log_std = self.log_std().to_vec();
-                gather(&mut self.mb, buf, &advantages, chunk, no, na);
-                if let Some(m) = &self.mirror {
-                    add_mirror_images(&mut self.mb, m);
-                }
+                gather(&mut self.mb, &self.rows, buf, &advantages, chunk, no, na);
                 if c.norm_adv && c.norm_adv_per_minibatch {
                     normalize(&mut self.mb.advantages);
                 }
@@ -224,11 +271,83 @@ impl Ppo {
     }
 }
 
+impl Ppo {
+    /// The rows of this update: the rollout's samples, then (with a mirror) their mirror images,
+    /// each with the clip's anchor π_old (mean, log-probability) and the importance weight
+    /// π_old / π_acting. Rows whose anchor is the policy that acted keep the rollout's own values,
+    /// weight 1, without a pass through the network.
+    fn fill_rows(&mut self, buf: &RolloutBuffer) {
+        let (no, na) = (self.net.shape().num_obs(), self.net.shape().num_actions());
+        let n = buf.len();
+        let r = &mut self.rows;
+        r.obs.clear();
+        r.actions.clear();
+        r.obs.extend_from_slice(&buf.obs);
+        r.actions.extend_from_slice(&buf.actions);
+        if let Some(m) = &self.mirror {
+            Mirror::extend(&m.obs, &buf.obs, &mut r.obs);
+            Mirror::extend(&m.actions, &buf.actions, &mut r.actions);
+        }
+        let total = r.obs.len() / no;
+        if self.cfg.clip_anchor == ClipAnchor::Acting {
+            r.old_mean.clear();
+            r.old_mean.extend_from_slice(&buf.means);
+            if let Some(m) = &self.mirror {
+                Mirror::extend(&m.actions, &buf.means, &mut r.old_mean);
+            }
+            r.old_log_prob.clear();
+            r.weights.clear();
+            for row in 0..total {
+                r.old_log_prob.push(buf.log_probs[row % n]);
+                r.weights.push(1.0);
+            }
+            return;
+        }
+        // Rows from `first` on were not acted on by π_old: pass them through the network.
+        let first = match self.behaviour {
+            Behaviour::Current => n,
+            Behaviour::OneUpdateBehind => 0,
+        };
+        r.old_mean.clear();
+        r.old_mean.extend_from_slice(&buf.means[..first * na]);
+        r.old_log_prob.clear();
+        r.old_log_prob.extend_from_slice(&buf.log_probs[..first]);
+        r.weights.clear();
+        r.weights.resize(first, 1.0);
+        if first == total {
+            return;
+        }
+        let rest = total - first;
+        r.old_mean.resize(total * na, 0.0);
+        let mut values = vec![0.0; rest];
+        self.net.act(
+            &r.obs[first * no..],
+            rest,
+            &mut r.old_mean[first * na..],
+            &mut values,
+        );
+        let [_, s, _] = self.net.shape().ranges();
+        let log_std = &self.net.params()[s];
+        for row in first..total {
+            let a = &r.actions[row * na..(row + 1) * na];
+            let logp = gaussian_log_prob(a, &r.old_mean[row * na..(row + 1) * na], log_std);
+            // A mirror image's acting density is its source's: mirroring is a signed permutation.
+            let acting = buf.log_probs[row % n] as f64;
+            r.old_log_prob.push(logp as f32);
+            r.weights
+                .push((logp - acting).exp().min(MAX_IMPORTANCE_WEIGHT) as f32);
+        }
+    }
+}
+
+/// Fills `mb` with the rollout rows `chunk` and, after them, their mirror images if `rows` has
+/// them (a mirror image shares its source's advantage, return and old value).
 fn gather(
     mb: &mut Minibatch,
+    rows: &Rows,
     buf: &RolloutBuffer,
     adv: &[f32],
-    rows: &[usize],
+    chunk: &[usize],
     no: usize,
     na: usize,
 ) {
@@ -236,37 +355,26 @@ fn gather(
     mb.actions.clear();
     mb.old_mean.clear();
     mb.old_log_prob.clear();
+    mb.weights.clear();
     mb.advantages.clear();
     mb.returns.clear();
     mb.old_values.clear();
-    for &r in rows {
-        mb.obs.extend_from_slice(&buf.obs[r * no..(r + 1) * no]);
-        mb.actions
-            .extend_from_slice(&buf.actions[r * na..(r + 1) * na]);
-        mb.old_mean
-            .extend_from_slice(&buf.means[r * na..(r + 1) * na]);
-        mb.old_log_prob.push(buf.log_probs[r]);
-        mb.advantages.push(adv[r]);
-        mb.returns.push(buf.returns[r]);
-        mb.old_values.push(buf.values[r]);
-    }
-}
-
-/// Appends each row's mirror image: mirrored observation, action and old mean; the same old
-/// log-probability, advantage, return and old value.
-fn add_mirror_images(mb: &mut Minibatch, m: &Mirror) {
-    let rows = mb.len();
-    let (obs, actions, mean) = (mb.obs.clone(), mb.actions.clone(), mb.old_mean.clone());
-    Mirror::extend(&m.obs, &obs, &mut mb.obs);
-    Mirror::extend(&m.actions, &actions, &mut mb.actions);
-    Mirror::extend(&m.actions, &mean, &mut mb.old_mean);
-    for v in [
-        &mut mb.old_log_prob,
-        &mut mb.advantages,
-        &mut mb.returns,
-        &mut mb.old_values,
-    ] {
-        v.extend_from_within(..rows);
+    let n = buf.len();
+    let copies = rows.obs.len() / no / n.max(1);
+    for copy in 0..copies {
+        for &c in chunk {
+            let r = copy * n + c;
+            mb.obs.extend_from_slice(&rows.obs[r * no..(r + 1) * no]);
+            mb.actions
+                .extend_from_slice(&rows.actions[r * na..(r + 1) * na]);
+            mb.old_mean
+                .extend_from_slice(&rows.old_mean[r * na..(r + 1) * na]);
+            mb.old_log_prob.push(rows.old_log_prob[r]);
+            mb.weights.push(rows.weights[r]);
+            mb.advantages.push(adv[c]);
+            mb.returns.push(buf.returns[c]);
+            mb.old_values.push(buf.values[c]);
+        }
     }
 }
 
@@ -289,4 +397,171 @@ fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
     let vr = var(&mut returns.iter().map(|&x| x as f64));
     let vd = var(&mut returns.iter().zip(values).map(|(&r, &v)| (r - v) as f64));
     if vr < 1e-12 { 0.0 } else { 1.0 - vd / vr }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+
+    use super::*;
+    use crate::mlp::gaussian;
+    use crate::policy::{ActorCritic, CpuPolicy};
+
+    const OBS: usize = 6;
+    const ACT: usize = 4;
+
+    /// A rollout of 2 envs × 32 steps acted by `params`, with random advantages' worth of rewards.
+    fn rollout(shape: &ActorCritic, params: &[f32], rng: &mut impl Rng) -> RolloutBuffer {
+        let mut net = CpuPolicy::new(shape.clone(), params.to_vec(), 1);
+        let [_, s, _] = shape.ranges();
+        let log_std = params[s].to_vec();
+        let n = 64;
+        let mut buf = RolloutBuffer {
+            num_envs: 2,
+            obs: (0..n * OBS).map(|_| rng.random_range(-1.5..1.5)).collect(),
+            ..RolloutBuffer::default()
+        };
+        buf.means = vec![0.0; n * ACT];
+        buf.values = vec![0.0; n];
+        net.act(&buf.obs, n, &mut buf.means, &mut buf.values);
+        for r in 0..n {
+            let mean = &buf.means[r * ACT..(r + 1) * ACT];
+            let a: Vec<f32> = mean
+                .iter()
+                .zip(&log_std)
+                .map(|(m, s)| m + s.exp() * gaussian(rng) as f32)
+                .collect();
+            buf.log_probs
+                .push(gaussian_log_prob(&a, mean, &log_std) as f32);
+            buf.actions.extend(a);
+            buf.rewards.push(rng.random_range(-1.0..1.0));
+            buf.dones.push(r % 17 == 16);
+        }
+        buf
+    }
+
+    /// A mirror that swaps the two halves of the observation and of the action.
+    fn swap_halves() -> Mirror {
+        let swap = |n: usize| (0..n).map(|i| ((i + n / 2) % n, 1.0)).collect();
+        Mirror {
+            obs: swap(OBS),
+            actions: swap(ACT),
+        }
+    }
+
+    fn learner(params: &[f32], shape: &ActorCritic, behaviour: Behaviour) -> Ppo {
+        let cfg = PpoConfig {
+            learning_rate: 0.0,
+            update_epochs: 2,
+            clip_anchor: ClipAnchor::Learner,
+            ..PpoConfig::default()
+        };
+        Ppo::new(
+            cfg,
+            Box::new(CpuPolicy::new(shape.clone(), params.to_vec(), 1)),
+        )
+        .with_behaviour(behaviour)
+    }
+
+    #[test]
+    fn a_lagged_rollout_is_clipped_around_the_learner_and_weighted_by_the_actor() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let shape = ActorCritic::new(OBS, ACT, &[8], &[8]);
+        let acting = shape.init(0.6, &mut rng);
+        let mut learning = acting.clone();
+        learning
+            .iter_mut()
+            .for_each(|p| *p += 0.05 * gaussian(&mut rng) as f32);
+        let mut buf = rollout(&shape, &acting, &mut rng);
+        let last = [0.0, 0.0];
+
+        // The learner has moved since the rollout was acted. Clipped around the policy that acted,
+        // as plain PPO would, rows start clipped although the learner has not taken a step (the
+        // rate is 0); clipped around the learner, none are and its KL to itself is 0.
+        let mut plain = learner(&learning, &shape, Behaviour::Current);
+        let stats = plain.update(&mut buf, &last, &mut rng);
+        assert!(stats.loss.clip_fraction > 0.05, "{stats:?}");
+        assert!(stats.loss.kl > 1e-3, "{stats:?}");
+        let mut decoupled = learner(&learning, &shape, Behaviour::OneUpdateBehind);
+        let stats = decoupled.update(&mut buf, &last, &mut rng);
+        assert_eq!(stats.loss.clip_fraction, 0.0, "{stats:?}");
+        assert!(stats.loss.kl.abs() < 1e-9, "{stats:?}");
+
+        // The rows' anchors and weights, recomputed here from the learner's own outputs.
+        let mut net = CpuPolicy::new(shape.clone(), learning.clone(), 1);
+        let n = buf.len();
+        let (mut mean, mut value) = (vec![0.0; n * ACT], vec![0.0; n]);
+        net.act(&buf.obs, n, &mut mean, &mut value);
+        let [_, s, _] = shape.ranges();
+        let rows = &decoupled.rows;
+        let mut capped = 0;
+        for r in 0..n {
+            let a = &buf.actions[r * ACT..(r + 1) * ACT];
+            let logp = gaussian_log_prob(a, &mean[r * ACT..(r + 1) * ACT], &learning[s.clone()]);
+            let weight = (logp - buf.log_probs[r] as f64)
+                .exp()
+                .min(MAX_IMPORTANCE_WEIGHT);
+            assert!((rows.old_log_prob[r] as f64 - logp).abs() < 1e-4, "row {r}");
+            assert!((rows.weights[r] as f64 - weight).abs() < 1e-4, "row {r}");
+            capped += usize::from(weight == MAX_IMPORTANCE_WEIGHT);
+        }
+        assert!(rows.weights.iter().any(|&w| w < 0.9) && rows.weights.iter().any(|&w| w > 1.1));
+        assert!(capped < n, "the cap is a bound, not the rule");
+
+        // Acted by the learner itself, the rows are the rollout's own: no pass, weight 1.
+        let mut own = learner(&learning, &shape, Behaviour::Current);
+        own.update(&mut buf, &last, &mut rng);
+        assert_eq!(own.rows.old_log_prob, buf.log_probs);
+        assert_eq!(own.rows.old_mean, buf.means);
+        assert!(own.rows.weights.iter().all(|&w| w == 1.0));
+    }
+
+    #[test]
+    fn a_mirror_image_is_anchored_on_the_learner_and_weighted_by_its_source() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+        let shape = ActorCritic::new(OBS, ACT, &[8], &[8]);
+        // Far from symmetric: the initial head's small gain would make every mean near 0.
+        let mut params = shape.init(0.6, &mut rng);
+        params
+            .iter_mut()
+            .for_each(|p| *p += 0.3 * gaussian(&mut rng) as f32);
+        let mut buf = rollout(&shape, &params, &mut rng);
+        let mut ppo = learner(&params, &shape, Behaviour::Current).with_mirror(swap_halves());
+        let stats = ppo.update(&mut buf, &[0.0, 0.0], &mut rng);
+        let n = buf.len();
+        // No policy acted on a mirror image; the learner's own density of it is the anchor, so
+        // with the learner unmoved nothing is clipped even though the policy is not symmetric.
+        assert_eq!(stats.loss.clip_fraction, 0.0, "{stats:?}");
+        // rsl_rl's anchor, the source's log-probability, clips images of an asymmetric policy.
+        let mut acting = learner(&params, &shape, Behaviour::Current).with_mirror(swap_halves());
+        acting.cfg.clip_anchor = ClipAnchor::Acting;
+        let acting_stats = acting.update(&mut buf, &[0.0, 0.0], &mut rng);
+        assert!(acting_stats.loss.clip_fraction > 0.05, "{acting_stats:?}");
+        assert_eq!(acting.rows.old_log_prob[n..], buf.log_probs[..]);
+        assert!(acting.rows.weights.iter().all(|&w| w == 1.0));
+        let rows = &ppo.rows;
+        assert_eq!(rows.weights.len(), 2 * n);
+        let mut net = CpuPolicy::new(shape.clone(), params.clone(), 1);
+        let (mut mean, mut value) = (vec![0.0; n * ACT], vec![0.0; n]);
+        let mirrored_obs = &rows.obs[n * OBS..];
+        net.act(mirrored_obs, n, &mut mean, &mut value);
+        let [_, s, _] = shape.ranges();
+        for r in 0..n {
+            let source = &buf.actions[r * ACT..(r + 1) * ACT];
+            let image = &rows.actions[(n + r) * ACT..(n + r + 1) * ACT];
+            assert_eq!(image, [source[2], source[3], source[0], source[1]]);
+            let logp = gaussian_log_prob(image, &mean[r * ACT..(r + 1) * ACT], &params[s.clone()]);
+            let weight = (logp - buf.log_probs[r] as f64)
+                .exp()
+                .min(MAX_IMPORTANCE_WEIGHT);
+            assert!(
+                (rows.old_log_prob[n + r] as f64 - logp).abs() < 1e-4,
+                "row {r}"
+            );
+            assert!(
+                (rows.weights[n + r] as f64 - weight).abs() < 1e-4,
+                "row {r}"
+            );
+        }
+    }
 }

@@ -23,7 +23,7 @@ use crate::fitness::FitnessStats;
 use crate::mirror::Mirror;
 use crate::normalizer::Normalizer;
 use crate::policy::{ActorCritic, CpuPolicy, PolicyNet};
-use crate::ppo::{Ppo, RolloutBuffer, UpdateStats};
+use crate::ppo::{Behaviour, Ppo, RolloutBuffer, UpdateStats};
 
 /// What one iteration did, as logged to metrics.jsonl and TensorBoard, and read back from them
 /// with this same type (every field required: a renamed field is an error, never a silent 0).
@@ -153,7 +153,11 @@ pub fn train(
     let mut ppo = Ppo::new(
         p.clone(),
         Box::new(CpuPolicy::new(shape.clone(), params, cfg.threads)),
-    );
+    )
+    .with_behaviour(match cfg.pipeline {
+        Pipeline::Sequential => Behaviour::Current,
+        Pipeline::Overlapped => Behaviour::OneUpdateBehind,
+    });
     let mirror = if p.mirror_augmentation {
         let m = Mirror::of(&setup.spec)?;
         ppo = ppo.with_mirror(m.clone());

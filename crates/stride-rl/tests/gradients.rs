@@ -48,6 +48,8 @@ fn minibatch(
         })
         .collect();
     mb.advantages = (0..rows).map(|_| rng.random_range(-2.0..2.0)).collect();
+    // Importance weights on both sides of 1, as lagged rows and mirror images carry.
+    mb.weights = (0..rows).map(|_| rng.random_range(0.0..2.0)).collect();
     mb.old_values = value
         .iter()
         .map(|v| v + rng.random_range(-0.5..0.5))
