@@ -2,9 +2,10 @@
 //! loss → global gradient clipping → Adam → KL-adaptive learning rate. Reads top to bottom like
 //! CleanRL's loop.
 //!
-//! The ratio's anchor π_old is the policy that acted, as in CleanRL, where the learner acted. Two
-//! kinds of rows were acted by another policy: rollouts collected one update behind (the
-//! overlapped pipeline) and mirror images, which no policy acted on. [`ClipAnchor`] decides:
+//! In CleanRL's loop the policy that acted is the learner at the start of the update, so the
+//! ratio's π_old is both. Two kinds of rows break that: rollouts collected one update behind (the
+//! overlapped pipeline) and mirror images, which no policy acted on. [`ClipAnchor`] decides which
+//! π_old they get:
 //! - `Acting` (default, rsl_rl): their stored log-probability (a mirror image reuses its
 //!   source's). The overlapped pipeline then clipped 64–79 % of its rows (32–40 % sequentially)
 //!   and its KL per update climbed from 0.1 to 0.36 within 100 iterations, and it still learned to
