@@ -144,6 +144,14 @@ pub struct BudgetConfig {
     /// with the level curriculum (legged_gym's terrain types), so one policy serves them all;
     /// false: on the searched terrain only. Default true.
     pub final_terrain_mix: bool,
+    /// The final stage's forward command starts low and rises as its training episodes keep up
+    /// (legged_gym's command curriculum); false: it is the task's command from the start and only
+    /// the terrain levels move (where the run's training settings bring no `[curriculum]`).
+    /// Default true. Measured once (README, "Final stage"): on the default run's best reward,
+    /// seed 1, false gave 0.89 / 0.96 / 0.93 m/s with 0 / 12.5 / 15.6 % falls on flat / wave /
+    /// random-uniform where true gave 0.46 / 0.60 / 0.59 m/s with 0 / 47 / 56 %; one seed, so not
+    /// yet the default.
+    pub final_command_curriculum: bool,
     /// Held evaluation episodes per policy and terrain. Default 32.
     pub eval_episodes: usize,
     /// The reflection lists each statistic every this many training iterations. Default 10.
@@ -166,6 +174,7 @@ impl Default for BudgetConfig {
             final_steps: 4_000_000,
             final_minutes: 60.0,
             final_terrain_mix: true,
+            final_command_curriculum: true,
             eval_episodes: 32,
             epoch_freq: 10,
             repair_retries: 1,

@@ -556,6 +556,31 @@ fn stride_revises_the_global_best_and_eureka_the_iterations_best() {
     );
 }
 
+#[test]
+fn the_final_command_curriculum_can_leave_the_command_at_the_tasks_from_the_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let final_curriculum = |name: &str, ramp: bool| {
+        let f = fakes(selection_script(), MarkerExecutor::default(), None);
+        let mut cfg = config("stride", 1, 1);
+        cfg.budget.final_command_curriculum = ramp;
+        start(cfg, &dir.path().join(name), &f).unwrap();
+        let specs = f.exec.specs.lock().unwrap().clone();
+        let fin = specs
+            .iter()
+            .find(|s| s.eval.best_checkpoint)
+            .unwrap()
+            .clone();
+        (fin.sim.command.lin_vel_x, fin.train.curriculum.unwrap())
+    };
+    let (command, ramped) = final_curriculum("ramp", true);
+    assert_eq!(command, [2.5, 2.5], "the sprint task's command");
+    assert_eq!(ramped, stride_rl::CurriculumConfig::default());
+    assert!(ramped.command_start < command[1]);
+    let (_, flat) = final_curriculum("flat", false);
+    assert_eq!(flat.command_start, command[1]);
+    assert!(flat.terrain_levels, "the terrain levels still move");
+}
+
 /// The candidates of a run and what became of them, for comparing runs.
 fn outcomes(dir: &Path) -> Vec<(String, Status, Option<f64>)> {
     let store = Store::open(dir).unwrap();

@@ -55,7 +55,13 @@ impl Runner<'_> {
                 train.max_minutes = Some(b.final_minutes);
                 train.total_steps = b.final_steps;
                 train.seed = self.cfg.seed + 1 + r as u64;
-                train.curriculum = Some(train.curriculum.clone().unwrap_or_default());
+                train.curriculum = Some(train.curriculum.clone().unwrap_or_else(|| {
+                    let mut c = stride_rl::CurriculumConfig::default();
+                    if !b.final_command_curriculum {
+                        c.command_start = sim.command.lin_vel_x[1];
+                    }
+                    c
+                }));
                 let terrains: Vec<TerrainKind> = self
                     .task
                     .terrains
