@@ -147,10 +147,10 @@ pub struct BudgetConfig {
     /// The final stage's forward command starts low and rises as its training episodes keep up
     /// (legged_gym's command curriculum); false: it is the task's command from the start and only
     /// the terrain levels move (where the run's training settings bring no `[curriculum]`).
-    /// Default true. Measured once (README, "Final stage"): on the default run's best reward,
-    /// seed 1, false gave 0.89 / 0.96 / 0.93 m/s with 0 / 12.5 / 15.6 % falls on flat / wave /
-    /// random-uniform where true gave 0.46 / 0.60 / 0.59 m/s with 0 / 47 / 56 %; one seed, so not
-    /// yet the default.
+    /// Default false: on the default run's best reward (seed 1, README "`stride run` on its
+    /// defaults"), the kept checkpoint ran 0.91 / 0.98 / 1.05 m/s with 0 / 31 / 19 % falls on flat /
+    /// wave / random-uniform without it, 0.47 / 0.64 / 0.62 m/s with 0 / 47 / 44 % with it, whose
+    /// command never rose past 0.83 m/s of the task's 2.5.
     pub final_command_curriculum: bool,
     /// Held evaluation episodes per policy and terrain. Default 32.
     pub eval_episodes: usize,
@@ -174,7 +174,7 @@ impl Default for BudgetConfig {
             final_steps: 4_000_000,
             final_minutes: 60.0,
             final_terrain_mix: true,
-            final_command_curriculum: true,
+            final_command_curriculum: false,
             eval_episodes: 32,
             epoch_freq: 10,
             repair_retries: 1,

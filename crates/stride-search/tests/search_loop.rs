@@ -572,6 +572,7 @@ fn the_final_command_curriculum_can_leave_the_command_at_the_tasks_from_the_star
             .clone();
         (fin.sim.command.lin_vel_x, fin.train.curriculum.unwrap())
     };
+    assert!(!BudgetConfig::default().final_command_curriculum);
     let (command, ramped) = final_curriculum("ramp", true);
     assert_eq!(command, [2.5, 2.5], "the sprint task's command");
     assert_eq!(ramped, stride_rl::CurriculumConfig::default());
