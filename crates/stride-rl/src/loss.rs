@@ -2,8 +2,8 @@
 //!
 //! loss = policy + value_coef · value − entropy_coef · entropy, each averaged over the minibatch:
 //! - policy = −w·min(r·Â, clip(r, 1−ε, 1+ε)·Â), r = exp(log π(a|s) − log π_old(a|s)), where π_old
-//!   is the policy at the start of the update and w its importance weight over the policy that
-//!   acted (decoupled PPO; w = 1 when the two are the same, see `ppo.rs`);
+//!   is the clip's anchor and w its importance weight over the policy that acted (1 where π_old
+//!   acted; which π_old a lagged row or a mirror image gets is `ClipAnchor`, see `ppo.rs`);
 //! - value = max((V − R)², (V_old + clip(V − V_old, −ε, ε) − R)²) (rsl_rl's clipped value loss);
 //! - entropy of the diagonal Gaussian, Σ (log σ + ½ log 2πe).
 //!
@@ -34,8 +34,7 @@ pub struct Minibatch {
     pub obs: Vec<f32>,
     /// Sampled (unclipped) actions `[B × act]`.
     pub actions: Vec<f32>,
-    /// log π_old(a|s) `[B]`: the policy at the start of the update, which the ratio is clipped
-    /// around.
+    /// log π_old(a|s) `[B]`: the anchor the ratio is clipped around (`ClipAnchor`).
     pub old_log_prob: Vec<f32>,
     /// π_old's action means `[B × act]` (for the exact KL).
     pub old_mean: Vec<f32>,

@@ -213,7 +213,9 @@ impl Ppo {
         };
         let (no, na) = (self.net.shape().num_obs(), self.net.shape().num_actions());
         self.fill_rows(buf);
-        // The KL is measured from π_old, whose spread is the one at the start of the update.
+        // The KL's old spread is the learner's at the start of the update (a lagged acting
+        // policy's, one update older, is not kept: the KL is a diagnostic and the adaptive
+        // schedule's input, never part of the gradient).
         let old_log_std = self.log_std().to_vec();
         let mb_size = (n / c.num_minibatches).max(1);
         let mut order: Vec<usize> = (0..n).collect();
