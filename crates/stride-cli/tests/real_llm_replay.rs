@@ -120,7 +120,9 @@ fn check_against_the_real_run(
 fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
     // `stride-s*`: the STRIDE runs; `tried-s*`: the same runs continued from iteration 1 with the
     // list of what an iteration tried in the reflection; `pop-s*`: continued from iteration 0
-    // with a population of 2; `ship-s*`: fresh runs of this version with a population of 2.
+    // with a population of 2; `ship-s*`: fresh runs of this version with a population of 2;
+    // `stride-v2-s*` and `pop-v2-s*`: fresh runs with the overlapped, mirrored trainer, greedy and
+    // with a population of 2.
     for (name, extra) in [
         ("stride-s0", &[][..]),
         ("stride-s1", &[]),
@@ -130,6 +132,10 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("pop-s1", &["--population", "2"]),
         ("ship-s0", &["--population", "2"]),
         ("ship-s1", &["--population", "2"]),
+        ("stride-v2-s0", &[]),
+        ("stride-v2-s1", &[]),
+        ("pop-v2-s0", &["--population", "2"]),
+        ("pop-v2-s1", &["--population", "2"]),
     ] {
         let (out, _dir) = check_against_the_real_run(name, "stride", extra);
         // The context states the replay's own budget, not the recorded one, and the reflection
@@ -149,7 +155,7 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
 
 #[test]
 fn eureka_real_replies_replay_with_their_repairs_on_any_budget() {
-    for name in ["eureka-s0", "eureka-s1"] {
+    for name in ["eureka-s0", "eureka-s1", "eureka-v2-s0", "eureka-v2-s1"] {
         let (out, _dir) = check_against_the_real_run(name, "eureka", &[]);
         let prompt = std::fs::read_to_string(out.join("flat/i1/s0a0/prompt.json")).unwrap();
         assert!(
