@@ -4,12 +4,16 @@ transcript/), as the README shows it: for each method and iteration, per seed, t
 held fitness of the iteration's trained candidates, the held success and falls of its best, the best
 so far, first-attempt and final code success, and the tokens asked and answered.
 
-Usage: scripts/real-llm-table.py DIR [GROUP ...]   (GROUP: a run-name prefix, e.g. stride eureka)"""
+Usage: scripts/real-llm-table.py [--means] DIR [GROUP ...]   (GROUP: a run-name prefix, e.g. stride eureka)
+--means prints, instead, each group's best so far and candidate mean per iteration averaged over its seeds."""
 import json, os, sys
 from collections import defaultdict
 
-root = sys.argv[1]
-groups = sys.argv[2:] or sorted({d.rsplit("-s", 1)[0] for d in os.listdir(root)})
+args = sys.argv[1:]
+means = "--means" in args
+args = [a for a in args if a != "--means"]
+root = args[0]
+groups = args[1:] or sorted({d.rsplit("-s", 1)[0] for d in os.listdir(root)})
 
 
 def load(name):
@@ -53,6 +57,19 @@ def rows(s, tokens):
 def f(v, p=3):
     return "–" if v is None else f"{v:.{p}f}"
 
+
+if means:
+    print("| method | iteration | seeds | best so far, mean over seeds m/s | candidates' mean, mean over seeds m/s |")
+    print("|---|---|---|---|---|")
+    for g in groups:
+        names = sorted(d for d in os.listdir(root) if d.rsplit("-s", 1)[0] == g)
+        per = [rows(*load(n)) for n in names]
+        for i in range(max(len(r) for r in per)):
+            at = [r[i] for r in per if i < len(r) and r[i]["so_far"] is not None]
+            so_far = sum(r["so_far"] for r in at) / len(at)
+            mean = sum(r["mean"] for r in at) / len(at)
+            print(f"| {g} | {i} | {len(at)} | {so_far:.3f} | {mean:.3f} |")
+    sys.exit(0)
 
 print("| method | iteration | seed | best held fitness m/s | mean held fitness m/s | held success (falls) of the best | best so far | code success first → final | tokens in / out |")
 print("|---|---|---|---|---|---|---|---|---|")

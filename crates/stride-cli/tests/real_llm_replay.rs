@@ -134,6 +134,7 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("ship-s1", &["--population", "2"]),
         ("stride-v2-s0", &[]),
         ("stride-v2-s1", &[]),
+        ("stride-v2-s2", &[]),
         ("pop-v2-s0", &["--population", "2"]),
         ("pop-v2-s1", &["--population", "2"]),
     ] {
@@ -155,7 +156,13 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
 
 #[test]
 fn eureka_real_replies_replay_with_their_repairs_on_any_budget() {
-    for name in ["eureka-s0", "eureka-s1", "eureka-v2-s0", "eureka-v2-s1"] {
+    for name in [
+        "eureka-s0",
+        "eureka-s1",
+        "eureka-v2-s0",
+        "eureka-v2-s1",
+        "eureka-v2-s2",
+    ] {
         let (out, _dir) = check_against_the_real_run(name, "eureka", &[]);
         let prompt = std::fs::read_to_string(out.join("flat/i1/s0a0/prompt.json")).unwrap();
         assert!(
