@@ -13,7 +13,8 @@ args = sys.argv[1:]
 means = "--means" in args
 args = [a for a in args if a != "--means"]
 root = args[0]
-groups = args[1:] or sorted({d.rsplit("-s", 1)[0] for d in os.listdir(root)})
+runs = [d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d))]
+groups = args[1:] or sorted({d.rsplit("-s", 1)[0] for d in runs})
 
 
 def load(name):
@@ -62,19 +63,20 @@ if means:
     print("| method | iteration | seeds | best so far, mean over seeds m/s | candidates' mean, mean over seeds m/s |")
     print("|---|---|---|---|---|")
     for g in groups:
-        names = sorted(d for d in os.listdir(root) if d.rsplit("-s", 1)[0] == g)
+        names = sorted(d for d in runs if d.rsplit("-s", 1)[0] == g)
         per = [rows(*load(n)) for n in names]
         for i in range(max(len(r) for r in per)):
             at = [r[i] for r in per if i < len(r) and r[i]["so_far"] is not None]
             so_far = sum(r["so_far"] for r in at) / len(at)
-            mean = sum(r["mean"] for r in at) / len(at)
-            print(f"| {g} | {i} | {len(at)} | {so_far:.3f} | {mean:.3f} |")
+            trained = [r["mean"] for r in at if r["mean"] is not None]
+            mean = f(sum(trained) / len(trained)) if trained else "–"
+            print(f"| {g} | {i} | {len(at)} | {so_far:.3f} | {mean} |")
     sys.exit(0)
 
 print("| method | iteration | seed | best held fitness m/s | mean held fitness m/s | held success (falls) of the best | best so far | code success first → final | tokens in / out |")
 print("|---|---|---|---|---|---|---|---|---|")
 for g in groups:
-    names = sorted(d for d in os.listdir(root) if d.rsplit("-s", 1)[0] == g)
+    names = sorted(d for d in runs if d.rsplit("-s", 1)[0] == g)
     per = {n: rows(*load(n)) for n in names}
     iters = max(len(r) for r in per.values())
     for i in range(iters):
