@@ -284,10 +284,15 @@ fn play_opens_the_viewer_on_a_display_and_keeps_real_time() {
         stats["steps"].as_u64().unwrap(),
         stats["frames"].as_u64().unwrap(),
     );
-    // 2 s at 50 Hz; a loaded machine draws fewer frames but steps the same simulated time, unless
-    // a frame takes longer than 10 control steps (0.2 s).
-    assert!((50..=101).contains(&steps), "{stats}");
-    assert!(frames >= 5 && frames <= steps, "{stats}");
+    // 2 s at 50 Hz after the first frame: never ahead of the wall clock, and between 1 and 10
+    // control steps for every frame after the first (a loaded machine draws fewer frames and
+    // catches up by up to 10 steps a frame, so how many it draws depends on the machine).
+    assert!(steps <= 101, "ahead of real time: {stats}");
+    assert!(frames >= 2, "{stats}");
+    assert!(
+        (frames - 1..=10 * (frames - 1)).contains(&steps),
+        "steps per frame: {stats}"
+    );
 
     let o = Command::new(env!("CARGO_BIN_EXE_stride"))
         .args(["play", "--policy", POLICY, "--seconds", "1"])

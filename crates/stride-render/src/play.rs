@@ -85,6 +85,10 @@ pub fn play(
         frames: 0,
         falls: 0,
     };
+    // The played time starts once the window shows the first frame: opening a window and
+    // compiling its shaders can take seconds on a software rasteriser, and that is not play.
+    show(&mut viewer, &mut shown, &env)?;
+    stats.frames += 1;
     let start = Instant::now();
     while viewer.running() {
         if cfg
@@ -105,12 +109,7 @@ pub fn play(
                 env.reset();
             }
         }
-        shown.qpos_mut().copy_from_slice(env.data().qpos());
-        shown.forward();
-        viewer.sync_data(&mut shown);
-        viewer
-            .render()
-            .map_err(|e| RenderError::Renderer(e.to_string()))?;
+        show(&mut viewer, &mut shown, &env)?;
         stats.frames += 1;
         let next = start + dt.mul_f64(stats.steps as f64);
         if let Some(wait) = next.checked_duration_since(Instant::now()) {
@@ -118,4 +117,18 @@ pub fn play(
         }
     }
     Ok(stats)
+}
+
+/// Draws the env's current pose in the viewer.
+fn show(
+    viewer: &mut MjViewer,
+    shown: &mut MjData<Arc<MjModel>>,
+    env: &Env,
+) -> Result<(), RenderError> {
+    shown.qpos_mut().copy_from_slice(env.data().qpos());
+    shown.forward();
+    viewer.sync_data(shown);
+    viewer
+        .render()
+        .map_err(|e| RenderError::Renderer(e.to_string()))
 }
