@@ -122,7 +122,8 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
     // list of what an iteration tried in the reflection; `pop-s*`: continued from iteration 0
     // with a population of 2; `ship-s*`: fresh runs of this version with a population of 2;
     // `stride-v2-s*` and `pop-v2-s*`: fresh runs with the overlapped, mirrored trainer, greedy and
-    // with a population of 2.
+    // with a population of 2; `stride-v3-s*`: fresh greedy runs with the fall penalty sized in
+    // seconds of progress pay by the system prompt.
     for (name, extra) in [
         ("stride-s0", &[][..]),
         ("stride-s1", &[]),
@@ -137,6 +138,9 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("stride-v2-s2", &[]),
         ("pop-v2-s0", &["--population", "2"]),
         ("pop-v2-s1", &["--population", "2"]),
+        ("stride-v3-s0", &[]),
+        ("stride-v3-s1", &[]),
+        ("stride-v3-s2", &[]),
     ] {
         let (out, _dir) = check_against_the_real_run(name, "stride", extra);
         // The context states the replay's own budget, not the recorded one, and the reflection
