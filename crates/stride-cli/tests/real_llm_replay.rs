@@ -141,6 +141,7 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("stride-v3-s0", &[]),
         ("stride-v3-s1", &[]),
         ("stride-v3-s2", &[]),
+        ("stride-v3-s3", &[]),
     ] {
         let (out, _dir) = check_against_the_real_run(name, "stride", extra);
         // The context states the replay's own budget, not the recorded one, and the reflection
@@ -166,6 +167,7 @@ fn eureka_real_replies_replay_with_their_repairs_on_any_budget() {
         "eureka-v2-s0",
         "eureka-v2-s1",
         "eureka-v2-s2",
+        "eureka-v2-s3",
     ] {
         let (out, _dir) = check_against_the_real_run(name, "eureka", &[]);
         let prompt = std::fs::read_to_string(out.join("flat/i1/s0a0/prompt.json")).unwrap();
