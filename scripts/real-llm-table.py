@@ -17,6 +17,11 @@ runs = [d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d))]
 groups = args[1:] or sorted({d.rsplit("-s", 1)[0] for d in runs})
 
 
+def members(group):
+    """The run folders of `group`, one per seed."""
+    return sorted(d for d in runs if d.rsplit("-s", 1)[0] == group)
+
+
 def load(name):
     d = os.path.join(root, name)
     s = json.load(open(os.path.join(d, "summary.json")))
@@ -63,7 +68,7 @@ if means:
     print("| method | iteration | seeds | best so far, mean over seeds m/s | candidates' mean, mean over seeds m/s |")
     print("|---|---|---|---|---|")
     for g in groups:
-        names = sorted(d for d in runs if d.rsplit("-s", 1)[0] == g)
+        names = members(g)
         per = [rows(*load(n)) for n in names]
         for i in range(max(len(r) for r in per)):
             at = [r[i] for r in per if i < len(r) and r[i]["so_far"] is not None]
@@ -76,7 +81,7 @@ if means:
 print("| method | iteration | seed | best held fitness m/s | mean held fitness m/s | held success (falls) of the best | best so far | code success first → final | tokens in / out |")
 print("|---|---|---|---|---|---|---|---|---|")
 for g in groups:
-    names = sorted(d for d in runs if d.rsplit("-s", 1)[0] == g)
+    names = members(g)
     per = {n: rows(*load(n)) for n in names}
     iters = max(len(r) for r in per.values())
     for i in range(iters):
