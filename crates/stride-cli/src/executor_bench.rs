@@ -13,7 +13,7 @@ use clap::Args;
 use serde::Serialize;
 use stride_rl::{IterationMetrics, TrainConfig};
 use stride_search::exec::{JobObserver, from_config, run_jobs};
-use stride_search::job::{EvalPlan, JobOutcome, JobSpec};
+use stride_search::job::{EvalPlan, JobOutcome, JobSpec, PolicyChoice};
 use stride_search::{ExecutorConfig, ExecutorKind, JobHandle};
 use stride_sim::SimConfig;
 
@@ -119,7 +119,7 @@ pub fn bench_executor(a: ExecutorBenchArgs) -> Result<()> {
                 target_speed: 1.0,
                 command: 1.0,
                 threads: 1,
-                best_checkpoint: false,
+                choice: PolicyChoice::Last,
                 terrains: Vec::new(),
             },
             dir: dir.join(format!("bench-{stamp}/job{i}")),

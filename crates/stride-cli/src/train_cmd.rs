@@ -192,11 +192,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     } else {
         let f = &r.fitness;
         println!(
-            "{}: {} episodes of {} s: mean speed {:.3} m/s, success {:.0}%, falls {:.0}%, mean length {:.2} s",
+            "{}: {} episodes of {} s: mean speed {:.3} m/s (no-fall {:.3}), success {:.0}%, falls {:.0}%, mean length {:.2} s",
             r.terrain,
             f.episodes,
             a.seconds,
             f.mean_speed,
+            r.no_fall_speed,
             100.0 * f.success_rate,
             100.0 * f.fall_rate,
             f.mean_episode_length_s

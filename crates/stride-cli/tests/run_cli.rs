@@ -11,7 +11,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use stride_search::{JobOutcome, Store};
+use stride_search::{JobOutcome, JobSpec, Store};
 
 use common::search::{COMPILE_ERROR, DIVERGES, GOOD, TRUNCATED, fenced, http_args, server, tiny};
 
@@ -253,6 +253,111 @@ fn recorded_replies_with_failures_repairs_reflection_and_final_stage() {
     // Resuming a finished run asks nothing and trains nothing.
     assert_eq!(log.lock().unwrap().requests.len(), 11);
     assert_eq!(store.training_starts("flat/i0/s0a0").unwrap(), 1);
+}
+
+#[test]
+fn the_final_stage_keeps_the_checkpoint_validation_scores_best_on_its_worst_terrain() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let args = offline(
+        dir.path(),
+        &run,
+        &[
+            "--iterations",
+            "1",
+            "--samples",
+            "1",
+            "--runs",
+            "1",
+            "--no-baselines",
+        ],
+    );
+    // 256 final steps of 8 × 8: 4 iterations, a checkpoint after each.
+    let train = common::tiny_train_config(dir.path());
+    let tiny = std::fs::read_to_string(&train).unwrap();
+    std::fs::write(&train, format!("checkpoint_every = 1\n{tiny}")).unwrap();
+    ok(&stride(&args));
+    let job_dir = run.join("flat/final/seed0");
+    let outcome: JobOutcome =
+        serde_json::from_slice(&std::fs::read(job_dir.join("outcome.json")).unwrap()).unwrap();
+    let JobOutcome::Trained(job) = outcome else {
+        panic!("the final training failed: {outcome:?}")
+    };
+    let spec: JobSpec =
+        serde_json::from_slice(&std::fs::read(job_dir.join("job.json")).unwrap()).unwrap();
+    let v = job
+        .validation
+        .expect("the final stage validates its checkpoints");
+    assert_ne!(
+        v.seed, spec.eval.seed,
+        "validation must not replay the held episodes"
+    );
+    let iterations: Vec<u64> = v.scores.iter().map(|s| s.iteration).collect();
+    assert_eq!(iterations, [1, 2, 3, 4]);
+    assert_eq!(v.scores[3].policy, job_dir.join("train/policy.json"));
+    // Each recorded score is what `stride eval` measures on the validation episodes.
+    for s in &v.scores {
+        let names: Vec<&str> = s.no_fall_speed.iter().map(|(t, _)| t.name()).collect();
+        assert_eq!(names, ["flat", "wave", "random-uniform"]);
+        for (t, recorded) in &s.no_fall_speed {
+            let out = stride(
+                &[
+                    "eval",
+                    "--policy",
+                    s.policy.to_str().unwrap(),
+                    "--terrain",
+                    t.name(),
+                    "--episodes",
+                    "4",
+                    "--seconds",
+                    "10",
+                    "--command",
+                    "2.5",
+                    "--seed",
+                    &v.seed.to_string(),
+                    "--json",
+                ]
+                .map(String::from),
+            );
+            ok(&out);
+            let e: Value = serde_json::from_slice(&out.stdout).unwrap();
+            assert_eq!(e["no_fall_speed"].as_f64(), Some(*recorded), "{e}");
+        }
+    }
+    // The kept policy is the one whose worst terrain did best (the later one of a tie), and the
+    // held figures are that policy's.
+    let worst = |s: &stride_search::job::ValidationScore| {
+        s.no_fall_speed
+            .iter()
+            .map(|(_, x)| *x)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let top = v.scores.iter().map(worst).fold(f64::NEG_INFINITY, f64::max);
+    let kept = v.scores.iter().rposition(|s| worst(s) == top).unwrap();
+    assert_eq!(job.policy, v.scores[kept].policy);
+    let expected_iteration = (kept < 3).then_some(v.scores[kept].iteration);
+    assert_eq!(job.selected_iteration, expected_iteration);
+    let flat = stride(
+        &[
+            "eval",
+            "--policy",
+            job.policy.to_str().unwrap(),
+            "--episodes",
+            "4",
+            "--command",
+            "2.5",
+            "--seed",
+            &spec.eval.seed.to_string(),
+            "--json",
+        ]
+        .map(String::from),
+    );
+    let e: Value = serde_json::from_slice(&flat.stdout).unwrap();
+    assert_eq!(
+        e["mean_speed"].as_f64(),
+        Some(job.evaluation.mean_speed),
+        "{e}"
+    );
 }
 
 #[test]

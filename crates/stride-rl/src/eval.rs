@@ -10,7 +10,7 @@ use stride_sim::{EpisodeSummary, Recording, SimConfig, SimModel, TerrainKind, Ve
 use crate::act::DeterministicPolicy;
 use crate::checkpoint::Checkpoint;
 use crate::error::RlError;
-use crate::fitness::FitnessStats;
+use crate::fitness::{FitnessStats, no_fall_speed};
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -43,6 +43,8 @@ pub struct EvalResult {
     /// Fitness over the episodes.
     #[serde(flatten)]
     pub fitness: FitnessStats,
+    /// Mean speed with a fallen episode counting nothing ([`no_fall_speed`]) \[m/s\].
+    pub no_fall_speed: f64,
     /// The recorded first episode.
     #[serde(skip)]
     pub recording: Option<Recording>,
@@ -129,6 +131,7 @@ pub fn evaluate(
     Ok(EvalResult {
         terrain: cfg.terrain.name().to_string(),
         fitness: FitnessStats::of(&episodes, cfg.episode_length, cfg.target_speed),
+        no_fall_speed: no_fall_speed(&episodes, cfg.episode_length),
         recording,
     })
 }

@@ -22,6 +22,8 @@ use crate::worker::{Trained, WorkerJob, run_training};
 
 /// The job's file inside its folder, written by the orchestrator.
 pub const SPEC_FILE: &str = "job.json";
+/// Mixed into the held seed for validation episodes, which then never replay a held one.
+const VALIDATION_SEED: u64 = 0x7A11_DA7E_5EED;
 /// The job's result inside its folder, written by the job runner when the job ends.
 pub const OUTCOME_FILE: &str = "outcome.json";
 /// The sandboxed training's folder inside the job's folder (the only place it may write).
@@ -61,10 +63,70 @@ pub struct EvalPlan {
     pub command: f64,
     /// Threads of the evaluation.
     pub threads: usize,
-    /// Pick the checkpoint whose training episodes went fastest, not the last weights.
-    pub best_checkpoint: bool,
+    /// Which of the training's weights are scored.
+    pub choice: PolicyChoice,
     /// Terrains the selected policy is also scored on (a final training's).
     pub terrains: Vec<TerrainKind>,
+}
+
+/// Which of a training's weights a job scores.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyChoice {
+    /// The last weights: a search candidate is judged on what its budget taught.
+    Last,
+    /// Of every checkpoint and the last weights, the one whose worst terrain (of the plan's
+    /// terrains, or the training terrain) has the highest no-fall speed (mean speed with a
+    /// fallen episode counting nothing, `stride_rl::fitness::no_fall_speed`) on validation
+    /// episodes, seeded apart from the held ones, so the held score of the choice is not
+    /// selected on. A long training's falls swing from checkpoint to checkpoint (README,
+    /// "Training: time to walk": 0 % and 88 % at checks 0.8 M steps apart); this keeps a
+    /// checkpoint that runs without them.
+    Validated,
+}
+
+/// The validation behind [`PolicyChoice::Validated`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Validation {
+    /// Seed of the validation episodes (the held seed mixed with a constant).
+    pub seed: u64,
+    /// Every candidate policy, in training order, the last weights last.
+    pub scores: Vec<ValidationScore>,
+}
+
+/// One policy's validation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ValidationScore {
+    /// Training iterations done when it was written.
+    pub iteration: u64,
+    /// Its file.
+    pub policy: PathBuf,
+    /// Mean speed with a fallen episode counting nothing, per terrain \[m/s\].
+    pub no_fall_speed: Vec<(TerrainKind, f64)>,
+}
+
+impl ValidationScore {
+    /// The worst terrain's no-fall speed (−∞ with no terrain).
+    pub fn worst(&self) -> f64 {
+        self.no_fall_speed
+            .iter()
+            .map(|(_, v)| *v)
+            .reduce(f64::min)
+            .unwrap_or(f64::NEG_INFINITY)
+    }
+}
+
+impl Validation {
+    /// The policy whose worst terrain did best; the later one of a tie.
+    pub fn best(&self) -> Option<&ValidationScore> {
+        let mut best: Option<&ValidationScore> = None;
+        for s in &self.scores {
+            if best.is_none_or(|b| s.worst() >= b.worst()) {
+                best = Some(s);
+            }
+        }
+        best
+    }
 }
 
 /// How a job ended, as its runner wrote it.
@@ -95,6 +157,8 @@ pub struct TrainedJob {
     pub evaluation: FitnessStats,
     /// Held evaluations of the selected policy on the plan's other terrains.
     pub terrains: Vec<(TerrainKind, FitnessStats)>,
+    /// How validation chose the policy, when the plan asked for it.
+    pub validation: Option<Validation>,
     /// Mean training-episode speed over the iterations \[m/s\].
     pub learning_auc: Option<f64>,
     /// Mean correlation with the human reward during training.
@@ -217,29 +281,33 @@ fn score(
     let stats = TrainingStats::load(&out.join(METRICS_FILE))?;
     let last_file = out.join(POLICY_FILE);
     let terrain = spec.sim.terrain.kind;
-    let last_policy = evaluate(spec, robot, &last_file, terrain)?;
+    let held = spec.eval.seed;
+    let last_policy = evaluate(spec, robot, &last_file, terrain, held)?.fitness;
     let (mut policy, mut selected_iteration, mut evaluation) =
         (last_file.clone(), None, last_policy);
-    if spec.eval.best_checkpoint {
-        // A long training can peak and then degrade (seen here once the command outgrew the
-        // policy): keep the checkpoint whose training episodes went fastest, as people pick
-        // checkpoints from their logs, and score it on the same held episodes.
+    let mut validation = None;
+    if spec.eval.choice == PolicyChoice::Validated {
+        // The last weights stand for the checkpoint written with them at the end.
+        let last = stats.iterations.len() as u64;
         let mut cps = checkpoints(&out.join(CHECKPOINT_DIR))?;
-        cps.push((stats.iterations.len() as u64, last_file.clone()));
-        if let Some((n, path)) = stats.best_checkpoint(&cps, 100)
-            && path != &last_file
+        cps.retain(|(n, _)| *n < last);
+        cps.push((last, last_file.clone()));
+        let v = validate(spec, robot, &cps)?;
+        if let Some(best) = v.best()
+            && best.policy != last_file
         {
-            evaluation = evaluate(spec, robot, path, terrain)?;
-            policy = path.clone();
-            selected_iteration = Some(*n);
+            evaluation = evaluate(spec, robot, &best.policy, terrain, held)?.fitness;
+            policy = best.policy.clone();
+            selected_iteration = Some(best.iteration);
         }
+        validation = Some(v);
     }
     let mut terrains = Vec::new();
     for &kind in &spec.eval.terrains {
         let e = if kind == terrain {
             evaluation
         } else {
-            evaluate(spec, robot, &policy, kind)?
+            evaluate(spec, robot, &policy, kind, held)?.fitness
         };
         terrains.push((kind, e));
     }
@@ -250,18 +318,54 @@ fn score(
         last_policy,
         evaluation,
         terrains,
+        validation,
         learning_auc: stats.learning_auc(),
         human_corr: stats.mean_human_corr(),
     })
 }
 
-/// Held evaluation: deterministic actions on episodes seeded apart from training.
+/// Scores every one of `checkpoints` (iterations done, file; in order) on validation episodes
+/// of each terrain [`PolicyChoice::Validated`] names.
+fn validate(
+    spec: &JobSpec,
+    robot: &RobotSpec,
+    checkpoints: &[(u64, PathBuf)],
+) -> Result<Validation, SearchError> {
+    let terrains = if spec.eval.terrains.is_empty() {
+        vec![spec.sim.terrain.kind]
+    } else {
+        spec.eval.terrains.clone()
+    };
+    let seed = spec.eval.seed ^ VALIDATION_SEED;
+    let mut scores = Vec::new();
+    for (iteration, policy) in checkpoints {
+        let mut no_fall_speed = Vec::new();
+        for &kind in &terrains {
+            no_fall_speed.push((
+                kind,
+                evaluate(spec, robot, policy, kind, seed)?.no_fall_speed,
+            ));
+        }
+        let s = ValidationScore {
+            iteration: *iteration,
+            policy: policy.clone(),
+            no_fall_speed,
+        };
+        tracing::info!(iteration, worst = s.worst(), "validated checkpoint");
+        scores.push(s);
+    }
+    Ok(Validation { seed, scores })
+}
+
+/// Deterministic actions on `episodes` of the plan seeded with `seed` (the held seed, or the
+/// validation seed), which is apart from every training seed.
 fn evaluate(
     spec: &JobSpec,
     robot: &RobotSpec,
     policy: &Path,
     terrain: TerrainKind,
-) -> Result<FitnessStats, SearchError> {
+    seed: u64,
+) -> Result<stride_rl::EvalResult, SearchError> {
     let err = |e: stride_rl::RlError| SearchError::Eval {
         policy: policy.to_path_buf(),
         reason: e.to_string(),
@@ -273,15 +377,13 @@ fn evaluate(
         level: 0,
         episodes: p.episodes,
         episode_length: p.episode_length_s,
-        seed: p.seed,
+        seed,
         threads: p.threads,
         target_speed: p.target_speed,
         command: Some(p.command),
         record: false,
     };
-    Ok(stride_rl::evaluate(&ckpt, robot.clone(), &cfg)
-        .map_err(err)?
-        .fitness)
+    stride_rl::evaluate(&ckpt, robot.clone(), &cfg).map_err(err)
 }
 
 /// The checkpoints of a training (`iter_NNNNNN.json`: iterations done, path), in order.

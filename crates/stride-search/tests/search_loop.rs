@@ -14,7 +14,7 @@ use stride_reward::{Failure, FailureClass, Verdict};
 use stride_rl::fitness::FitnessStats;
 use stride_rl::{IterationMetrics, METRICS_FILE};
 use stride_robot::RobotSpec;
-use stride_search::job::{JobOutcome, JobSpec, OUTCOME_FILE, TrainedJob};
+use stride_search::job::{JobOutcome, JobSpec, OUTCOME_FILE, PolicyChoice, TrainedJob};
 use stride_search::{
     BudgetConfig, CheckCandidate, Executor, JobEnd, JobHandle, JobState, Quiet, RunConfig,
     SearchError, Services, Status, Store, Summary, Trained,
@@ -175,7 +175,7 @@ impl MarkerExecutor {
         }
         let fit: f64 = marker(&job.source, "FIT").map_or(0.0, |v| v.parse().unwrap());
         // A final training (its own seed, longer) does a little better.
-        let fit = if job.eval.best_checkpoint {
+        let fit = if job.eval.choice == PolicyChoice::Validated {
             fit + 0.01
         } else {
             fit
@@ -204,6 +204,7 @@ impl MarkerExecutor {
             last_policy: held(fit),
             evaluation: held(fit),
             terrains,
+            validation: None,
             learning_auc: Some(fit / 2.0),
             human_corr: Some(0.5),
         })));
@@ -478,7 +479,9 @@ fn every_failure_class_is_recorded_and_repaired_up_to_the_cap() {
     // It trained on all three at once (a block of lanes each), with the level curriculum; the
     // search candidates trained on the searched terrain alone.
     let specs = f.exec.specs.lock().unwrap().clone();
-    let (finals, search): (Vec<_>, Vec<_>) = specs.iter().partition(|s| s.eval.best_checkpoint);
+    let (finals, search): (Vec<_>, Vec<_>) = specs
+        .iter()
+        .partition(|s| s.eval.choice == PolicyChoice::Validated);
     assert_eq!(finals.len(), 1);
     assert_eq!(finals[0].sim.terrain.mix, TerrainKind::ALL);
     assert!(finals[0].train.curriculum.is_some());
@@ -567,7 +570,7 @@ fn the_final_command_curriculum_can_leave_the_command_at_the_tasks_from_the_star
         let specs = f.exec.specs.lock().unwrap().clone();
         let fin = specs
             .iter()
-            .find(|s| s.eval.best_checkpoint)
+            .find(|s| s.eval.choice == PolicyChoice::Validated)
             .unwrap()
             .clone();
         (fin.sim.command.lin_vel_x, fin.train.curriculum.unwrap())

@@ -3,7 +3,7 @@
 //! plausibility because a worker that ran candidate code wrote it.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use stride_rl::IterationMetrics;
 
@@ -153,39 +153,6 @@ impl TrainingStats {
         };
         let x = keep(series);
         pearson(&x, &keep(&self.success)).or_else(|| pearson(&x, &keep(&self.task_score)))
-    }
-}
-
-impl TrainingStats {
-    /// Of `checkpoints` (iterations done, file), the one whose preceding `window` iterations had
-    /// the highest mean task score on their training episodes (later wins ties). Only training
-    /// data choose; the held evaluation then scores the choice.
-    pub fn best_checkpoint<'c>(
-        &self,
-        checkpoints: &'c [(u64, PathBuf)],
-        window: u64,
-    ) -> Option<&'c (u64, PathBuf)> {
-        let score = |n: u64| {
-            let lo = n.saturating_sub(window);
-            let v: Vec<f64> = self
-                .iterations
-                .iter()
-                .zip(&self.has_episodes)
-                .zip(&self.task_score)
-                .filter(|((i, h), _)| **h && **i >= lo && **i < n)
-                .map(|(_, s)| *s)
-                .collect();
-            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-        };
-        let mut best: Option<(&(u64, PathBuf), f64)> = None;
-        for c in checkpoints {
-            if let Some(s) = score(c.0)
-                && best.is_none_or(|(_, b)| s >= b)
-            {
-                best = Some((c, s));
-            }
-        }
-        best.map(|(c, _)| c).or(checkpoints.last())
     }
 }
 

@@ -200,22 +200,6 @@ fn implausible_training_logs_are_refused() {
 }
 
 #[test]
-fn checkpoint_choice_uses_the_training_window_before_it() {
-    let dir = tempfile::tempdir().unwrap();
-    let s = TrainingStats::load(&metrics(dir.path())).unwrap();
-    // Task score rises 0.0, 0.1, ..., 0.4: the latest window wins.
-    let cps: Vec<(u64, PathBuf)> = [2u64, 4, 5]
-        .iter()
-        .map(|&n| (n, PathBuf::from(format!("c{n}"))))
-        .collect();
-    assert_eq!(s.best_checkpoint(&cps, 2).unwrap().0, 5);
-    let mut falling = s.clone();
-    falling.task_score.reverse();
-    assert_eq!(falling.best_checkpoint(&cps, 2).unwrap().0, 2);
-    assert!(s.best_checkpoint(&[], 2).is_none());
-}
-
-#[test]
 fn pearson_is_exact_on_lines_and_undefined_on_constants() {
     assert!((pearson(&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0]).unwrap() - 1.0).abs() < 1e-12);
     assert!((pearson(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]).unwrap() + 1.0).abs() < 1e-12);

@@ -15,7 +15,7 @@ use crate::candidate::{CandidateKind, CandidateRecord, Outcome, Status, Training
 use crate::error::SearchError;
 use crate::events::Event;
 use crate::exec::{JobHandle, JobObserver, run_jobs};
-use crate::job::{EvalPlan, JobOutcome, JobSpec, SPEC_FILE, read_outcome};
+use crate::job::{EvalPlan, JobOutcome, JobSpec, PolicyChoice, SPEC_FILE, read_outcome};
 
 /// Seed offset of the held evaluation episodes, so they never replay a training episode.
 const EVAL_SEED: u64 = 0x5EED_E7A1;
@@ -27,8 +27,8 @@ fn handle_key(id: &str) -> String {
 
 impl Runner<'_> {
     /// The job that trains and scores a checked candidate: a search candidate on its step
-    /// budget, or a final training (longer, curriculum, its own seed, best checkpoint, every
-    /// terrain of the task).
+    /// budget, or a final training (longer, curriculum, its own seed, the validated checkpoint,
+    /// every terrain of the task).
     pub(super) fn job_spec(&self, rec: &CandidateRecord) -> Result<JobSpec, SearchError> {
         let b = &self.cfg.budget;
         let mut sim = self.sim.clone();
@@ -77,6 +77,8 @@ impl Runner<'_> {
                 terrains
             }
         };
+        // The held and validation episodes run on the training's threads, which are free by then.
+        let eval_threads = train.threads;
         Ok(JobSpec {
             id: rec.id.to_string(),
             source: rec.source.clone().unwrap_or_default(),
@@ -89,8 +91,12 @@ impl Runner<'_> {
                 seed: EVAL_SEED ^ self.cfg.seed.wrapping_add(final_seed.unwrap_or(0) as u64),
                 target_speed: self.task.target_speed,
                 command: self.task.command_speed,
-                threads: self.cfg.worker_threads(),
-                best_checkpoint: final_seed.is_some(),
+                threads: eval_threads,
+                choice: if final_seed.is_some() {
+                    PolicyChoice::Validated
+                } else {
+                    PolicyChoice::Last
+                },
                 terrains,
             },
             dir: rec.dir.clone(),
