@@ -80,8 +80,8 @@ pub enum PolicyChoice {
     /// fallen episode counting nothing, `stride_rl::fitness::no_fall_speed`) on validation
     /// episodes, seeded apart from the held ones, so the held score of the choice is not
     /// selected on. A long training's falls swing from checkpoint to checkpoint (README,
-    /// "Training: time to walk": 0 % and 88 % at checks 0.8 M steps apart); this keeps a
-    /// checkpoint that runs without them.
+    /// "Training: time to walk": 0 % and 88 % at checks 0.8 M steps apart); this keeps the
+    /// checkpoint that loses least to them on its hardest terrain.
     Validated,
 }
 
