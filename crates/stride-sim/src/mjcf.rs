@@ -75,14 +75,11 @@ pub fn build_mjcf(spec: &RobotSpec, terrain: &Terrain, sim: &SimConfig) -> Strin
     if !terrain.is_plane() {
         let (lo, hi) = terrain.height_bounds();
         let span = (hi - lo).max(1e-3);
+        let (rx, ry) = terrain.half_extent();
         let _ = write!(
             x,
-            "    <hfield name=\"terrain\" nrow=\"{}\" ncol=\"{}\" size=\"{} {} {} 1\" elevation=\"",
-            terrain.nrow,
-            terrain.ncol,
-            terrain.config.length / 2.0,
-            terrain.config.width() / 2.0,
-            span
+            "    <hfield name=\"terrain\" nrow=\"{}\" ncol=\"{}\" size=\"{rx} {ry} {span} 1\" elevation=\"",
+            terrain.nrow, terrain.ncol,
         );
         // MJCF `elevation` lists rows like an image, top (+y) row first; our rows start at −y.
         for row in terrain.heights.chunks(terrain.ncol).rev() {

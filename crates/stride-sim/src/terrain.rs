@@ -4,8 +4,11 @@
 //! rising difficulty, as in legged_gym's terrain curriculum: lane `k` has its roughness scaled by
 //! `(k + 1) / levels`, and a curriculum raises an environment's level so its next episode starts in
 //! a harder lane. A terrain may also `mix` kinds, as legged_gym's terrain types: one block of
-//! `levels` lanes per kind, side by side across y, each environment staying in its own block. Heights are sampled on a regular grid and handed to MuJoCo as a heightfield; flat
-//! terrain is a plane (same surface, half the collision cost). [`Terrain::height`] reproduces MuJoCo's
+//! `levels` lanes per kind, side by side across y, each environment staying in its own block. A flat
+//! border surrounds the lanes (legged_gym's `border_size`): MuJoCo has no ground beyond a heightfield,
+//! so without it a robot that drifted out of the outermost lane fell into the void and the fall was
+//! scored as the policy's. Heights are sampled on a regular grid and handed to MuJoCo as a
+//! heightfield; flat terrain is a plane (same surface, half the collision cost). [`Terrain::height`] reproduces MuJoCo's
 //! triangulation exactly, so `State.base_height` and `foot_height` are measured against the surface the
 //! robot actually touches.
 
@@ -85,6 +88,12 @@ pub struct TerrainConfig {
     pub cell: f64,
     /// Length of the flat run-up at the start of every lane where robots spawn \[m\]. Default 2.
     pub spawn_pad: f64,
+    /// Width of the flat margin around all the lanes \[m\], rounded to whole cells. Default 10:
+    /// a 20-s episode at 2.5 m/s that starts 0.1 rad off course drifts 5 m sideways, and the
+    /// default run's final policy, 1.5–2.5 m from the edge at its start, ran off it in every fall
+    /// of its held episodes on wave and random-uniform before there was a border (README,
+    /// "The final policy on every terrain").
+    pub border: f64,
     /// Wave parameters.
     pub wave: WaveConfig,
     /// Random-uniform parameters.
@@ -124,6 +133,7 @@ impl Default for TerrainConfig {
             levels: 5,
             cell: 0.1,
             spawn_pad: 2.0,
+            border: 10.0,
             wave: WaveConfig::default(),
             random_uniform: RandomUniformConfig::default(),
         }
@@ -157,6 +167,7 @@ impl TerrainConfig {
         check("terrain.levels", self.levels as f64, 1.0, 50.0)?;
         check("terrain.cell", self.cell, 0.02, 1.0)?;
         check("terrain.spawn_pad", self.spawn_pad, 0.0, self.length / 2.0)?;
+        check("terrain.border", self.border, 0.0, 100.0)?;
         check("terrain.wave.amplitude", self.wave.amplitude, 0.0, 2.0)?;
         check("terrain.wave.wavelength", self.wave.wavelength, 0.1, 100.0)?;
         check(
@@ -185,7 +196,8 @@ impl TerrainConfig {
                 });
             }
         }
-        let cells = (self.length / self.cell) * (self.width() / self.cell);
+        let margin = 2.0 * self.border;
+        let cells = ((self.length + margin) / self.cell) * ((self.width() + margin) / self.cell);
         if cells > 4.0e6 {
             return Err(SimError::Config {
                 field: "terrain.cell".into(),
@@ -195,6 +207,11 @@ impl TerrainConfig {
             });
         }
         Ok(())
+    }
+
+    /// Grid cells of the border on each side.
+    fn border_cells(&self) -> usize {
+        (self.border / self.cell).round() as usize
     }
 
     /// Total width across all lanes \[m\].
@@ -231,47 +248,85 @@ pub struct Terrain {
     pub ncol: usize,
     /// Vertices along y (MuJoCo `nrow`).
     pub nrow: usize,
-    /// Heights \[m\], row-major: `heights[r * ncol + c]` is at `(x0 + c·dx, y0 + r·dy)`. Empty if flat.
+    /// Heights \[m\], row-major: `heights[r * ncol + c]` is at [`Terrain::vertex`]`(c, r)`. Empty
+    /// if flat.
     pub heights: Vec<f64>,
+    /// Grid cells of the flat border on each side of the lanes.
+    border: usize,
+    /// Cells along x and y covered by the lanes.
+    lane_cells: (usize, usize),
 }
 
 impl Terrain {
     /// Generates the heights for a validated config.
     pub fn generate(config: &TerrainConfig) -> Terrain {
         let config = config.clone();
+        let lane_cells = (
+            (config.length / config.cell).round() as usize,
+            (config.width() / config.cell).round() as usize,
+        );
         if config.single_kind() == Some(TerrainKind::Flat) {
             return Terrain {
                 config,
                 ncol: 0,
                 nrow: 0,
                 heights: Vec::new(),
+                border: 0,
+                lane_cells,
             };
         }
-        let ncol = (config.length / config.cell).round() as usize + 1;
-        let nrow = (config.width() / config.cell).round() as usize + 1;
+        let border = config.border_cells();
+        let ncol = lane_cells.0 + 2 * border + 1;
+        let nrow = lane_cells.1 + 2 * border + 1;
         let mut t = Terrain {
             config,
             ncol,
             nrow,
             heights: vec![0.0; ncol * nrow],
+            border,
+            lane_cells,
         };
         let random = t.random_patches();
         for r in 0..nrow {
             for c in 0..ncol {
-                let (x, y) = t.vertex(c, r);
-                t.heights[r * ncol + c] = t.height_at_vertex(x, y, &random);
+                let in_lanes = (border..=border + lane_cells.0).contains(&c)
+                    && (border..=border + lane_cells.1).contains(&r);
+                if in_lanes {
+                    let (x, y) = t.vertex(c, r);
+                    t.heights[r * ncol + c] = t.height_at_vertex(x, y, &random);
+                }
             }
         }
         t
     }
 
-    /// World coordinates of grid vertex (column `c`, row `r`).
-    pub fn vertex(&self, c: usize, r: usize) -> (f64, f64) {
-        let dx = self.config.length / (self.ncol - 1) as f64;
-        let dy = self.config.width() / (self.nrow - 1) as f64;
+    /// Grid spacing along x and y \[m\].
+    fn spacing(&self) -> (f64, f64) {
         (
-            self.x_min() + c as f64 * dx,
-            -self.config.width() / 2.0 + r as f64 * dy,
+            self.config.length / self.lane_cells.0 as f64,
+            self.config.width() / self.lane_cells.1 as f64,
+        )
+    }
+
+    /// World coordinates of grid vertex (column `c`, row `r`); the border's vertices lie outside
+    /// `x_min()..x_min() + length` and `±width / 2`.
+    pub fn vertex(&self, c: usize, r: usize) -> (f64, f64) {
+        let (dx, dy) = self.spacing();
+        let b = self.border as f64;
+        (
+            self.x_min() + (c as f64 - b) * dx,
+            -self.config.width() / 2.0 + (r as f64 - b) * dy,
+        )
+    }
+
+    /// Half the extent of the grid along x and y, border included \[m\]: the heightfield's
+    /// radii in MuJoCo's terms (the grid is centred on the origin).
+    pub fn half_extent(&self) -> (f64, f64) {
+        let (dx, dy) = self.spacing();
+        let b = self.border as f64;
+        (
+            self.config.length / 2.0 + b * dx,
+            self.config.width() / 2.0 + b * dy,
         )
     }
 
@@ -374,19 +429,22 @@ impl Terrain {
     }
 
     /// Terrain height at any (x, y) \[m\], on the same triangles MuJoCo collides with: each grid cell is
-    /// split along the diagonal from its (c, r) corner to its (c+1, r+1) corner. Outside the grid the
-    /// nearest edge is used.
+    /// split along the diagonal from its (c, r) corner to its (c+1, r+1) corner. Outside the grid,
+    /// border included, the nearest edge is used.
     pub fn height(&self, x: f64, y: f64) -> f64 {
         if self.heights.is_empty() {
             return 0.0;
         }
-        let dx = self.config.length / (self.ncol - 1) as f64;
-        let dy = self.config.width() / (self.nrow - 1) as f64;
-        let fx = ((x - self.x_min()) / dx).clamp(0.0, (self.ncol - 1) as f64);
-        let fy = ((y + self.config.width() / 2.0) / dy).clamp(0.0, (self.nrow - 1) as f64);
-        let c = (fx.floor() as usize).min(self.ncol - 2);
-        let r = (fy.floor() as usize).min(self.nrow - 2);
-        let (tx, ty) = (fx - c as f64, fy - r as f64);
+        let (dx, dy) = self.spacing();
+        // Cell coordinates counted from the lanes' corner, so a point in the lanes interpolates
+        // exactly as it would with no border.
+        let b = self.border as f64;
+        let (nx, ny) = (self.lane_cells.0 as f64, self.lane_cells.1 as f64);
+        let fx = ((x - self.x_min()) / dx).clamp(-b, nx + b);
+        let fy = ((y + self.config.width() / 2.0) / dy).clamp(-b, ny + b);
+        let (cx, cy) = (fx.floor().min(nx + b - 1.0), fy.floor().min(ny + b - 1.0));
+        let (tx, ty) = (fx - cx, fy - cy);
+        let (c, r) = ((cx + b) as usize, (cy + b) as usize);
         let h = |c: usize, r: usize| self.heights[r * self.ncol + c];
         let (h00, h10, h01, h11) = (h(c, r), h(c + 1, r), h(c, r + 1), h(c + 1, r + 1));
         if tx >= ty {

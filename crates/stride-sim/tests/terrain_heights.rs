@@ -211,3 +211,60 @@ fn a_mixed_terrain_lays_its_kinds_side_by_side_and_each_env_keeps_to_its_block()
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("terrain.mix") && e.contains("twice"), "{e}");
 }
+
+#[test]
+fn a_flat_border_surrounds_the_lanes_and_leaves_their_heights_as_they_were() {
+    let build = |border: f64| {
+        let mut sim = SimConfig::default();
+        sim.terrain.kind = TerrainKind::RandomUniform;
+        sim.terrain.length = 12.0;
+        sim.terrain.border = border;
+        SimModel::new(RobotSpec::humanoid16(), sim).unwrap()
+    };
+    let (bordered, bare) = (build(3.0), build(0.0));
+    let (t, t0) = (&bordered.terrain, &bare.terrain);
+    assert_eq!((t.ncol, t.nrow), (t0.ncol + 60, t0.nrow + 60));
+    // Inside the lanes every height is the one the bare terrain has, to the bit.
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    for _ in 0..2000 {
+        let (x, y) = (rng.random_range(-6.0..6.0), rng.random_range(-10.0..10.0));
+        assert_eq!(t.height(x, y), t0.height(x, y), "at ({x}, {y})");
+    }
+    // Beyond each edge of the lanes there is level ground to stand on, and without a border
+    // there is nothing.
+    let beyond = [
+        (-7.5, 0.0),
+        (7.5, 0.0),
+        (0.0, -11.5),
+        (0.0, 11.5),
+        (-8.5, -12.5),
+    ];
+    for (m, has_ground) in [(&bordered, true), (&bare, false)] {
+        let mut data = MjData::new(m.mujoco_arc());
+        data.qpos_mut()[2] = 50.0;
+        data.forward();
+        let mut group = [0u8; 6];
+        group[0] = 1;
+        for &(x, y) in &beyond {
+            let (geom, dist) = data.ray(
+                &[x, y, 5.0],
+                &[0.0, 0.0, -1.0],
+                Some(&group),
+                true,
+                None,
+                None,
+            );
+            if has_ground {
+                assert!(geom.is_some(), "no ground at ({x}, {y})");
+                assert!(
+                    (5.0 - dist).abs() < 1e-5,
+                    "ground at ({x}, {y}) is at {}",
+                    5.0 - dist
+                );
+                assert_eq!(m.terrain.height(x, y), 0.0);
+            } else {
+                assert_eq!(geom, None, "ground at ({x}, {y}) without a border");
+            }
+        }
+    }
+}
