@@ -8,9 +8,9 @@
 //! border surrounds the lanes (legged_gym's `border_size`): MuJoCo has no ground beyond a heightfield,
 //! so without it a robot that drifted out of the outermost lane fell into the void and the fall was
 //! scored as the policy's. Heights are sampled on a regular grid and handed to MuJoCo as a
-//! heightfield; flat terrain is a plane (same surface, half the collision cost). [`Terrain::height`] reproduces MuJoCo's
-//! triangulation exactly, so `State.base_height` and `foot_height` are measured against the surface the
-//! robot actually touches.
+//! heightfield; flat terrain is a plane (same surface, half the collision cost).
+//! [`Terrain::height`] reproduces MuJoCo's triangulation exactly, so `State.base_height` and
+//! `foot_height` are measured against the surface the robot actually touches.
 
 use std::str::FromStr;
 
@@ -91,8 +91,8 @@ pub struct TerrainConfig {
     /// Width of the flat margin around all the lanes \[m\], rounded to whole cells. Default 10:
     /// a 20-s episode at 2.5 m/s that starts 0.1 rad off course drifts 5 m sideways, and the
     /// default run's final policy, 1.5–2.5 m from the edge at its start, ran off it in every fall
-    /// of its held episodes on wave and random-uniform before there was a border (README,
-    /// "The final policy on every terrain").
+    /// of its held episodes on wave and random-uniform before there was a border (README, "The
+    /// environment").
     pub border: f64,
     /// Wave parameters.
     pub wave: WaveConfig,
