@@ -14,8 +14,8 @@ fn model(kind: TerrainKind, seed: u64) -> std::sync::Arc<SimModel> {
     SimModel::new(RobotSpec::humanoid16(), sim).unwrap()
 }
 
-/// Height of the first thing a ray straight down from 5 m hits at (x, y), robot excluded.
-fn ray_height(data: &mut MjData<std::sync::Arc<MjModel>>, ground: usize, x: f64, y: f64) -> f64 {
+/// The first geom a ray straight down from 5 m hits at (x, y), robot excluded, and its height.
+fn cast_down(data: &mut MjData<std::sync::Arc<MjModel>>, x: f64, y: f64) -> (Option<usize>, f64) {
     let mut group = [0u8; 6];
     group[0] = 1;
     let (geom, dist) = data.ray(
@@ -26,8 +26,14 @@ fn ray_height(data: &mut MjData<std::sync::Arc<MjModel>>, ground: usize, x: f64,
         None,
         None,
     );
+    (geom, 5.0 - dist)
+}
+
+/// Height of the ground at (x, y), which the ray must hit first.
+fn ray_height(data: &mut MjData<std::sync::Arc<MjModel>>, ground: usize, x: f64, y: f64) -> f64 {
+    let (geom, h) = cast_down(data, x, y);
     assert_eq!(geom, Some(ground), "ray at ({x}, {y}) hit {geom:?}");
-    5.0 - dist
+    h
 }
 
 #[test]
@@ -243,24 +249,11 @@ fn a_flat_border_surrounds_the_lanes_and_leaves_their_heights_as_they_were() {
         let mut data = MjData::new(m.mujoco_arc());
         data.qpos_mut()[2] = 50.0;
         data.forward();
-        let mut group = [0u8; 6];
-        group[0] = 1;
         for &(x, y) in &beyond {
-            let (geom, dist) = data.ray(
-                &[x, y, 5.0],
-                &[0.0, 0.0, -1.0],
-                Some(&group),
-                true,
-                None,
-                None,
-            );
+            let (geom, h) = cast_down(&mut data, x, y);
             if has_ground {
                 assert!(geom.is_some(), "no ground at ({x}, {y})");
-                assert!(
-                    (5.0 - dist).abs() < 1e-5,
-                    "ground at ({x}, {y}) is at {}",
-                    5.0 - dist
-                );
+                assert!(h.abs() < 1e-5, "ground at ({x}, {y}) is at {h}");
                 assert_eq!(m.terrain.height(x, y), 0.0);
             } else {
                 assert_eq!(geom, None, "ground at ({x}, {y}) without a border");
