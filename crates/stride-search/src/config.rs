@@ -147,7 +147,8 @@ pub struct BudgetConfig {
     /// The final stage's forward command starts low and rises as its training episodes keep up
     /// (legged_gym's command curriculum); false: it is the task's command from the start and only
     /// the terrain levels move (where the run's training settings bring no `[curriculum]`).
-    /// Default false: on the default run's best reward (seed 1, README "The search", step 4),
+    /// Default false: on the default run's best reward (seed 1, README "The search", step 4;
+    /// measured before the terrain had a border, so the falls include robots leaving the edge),
     /// the kept checkpoint ran 0.91 / 0.98 / 1.05 m/s with 0 / 31 / 19 % falls on flat /
     /// wave / random-uniform without it, 0.47 / 0.64 / 0.62 m/s with 0 / 47 / 44 % with it, whose
     /// command never rose past 0.83 m/s of the task's 2.5.
