@@ -31,6 +31,14 @@ pub struct SmokeReport {
     pub terms: Vec<String>,
 }
 
+/// Control steps of each smoke rollout: 1.6 s, long enough for the random actions to topple
+/// robots on level ground (at 40 steps, seed 7's rollouts had no fall once the terrain's border
+/// stopped robots from leaving the ground; `smoke_states_include_falls_on_every_terrain`).
+const SMOKE_STEPS: usize = 80;
+
+/// Robots per smoke rollout.
+const SMOKE_ENVS: usize = 8;
+
 /// Real states: a few seconds of random-action rollouts on flat and rough ground, including falls
 /// and resets, so rewards meet upright, tilted, fallen and airborne robots.
 pub fn smoke_states(spec: &RobotSpec, seed: u64) -> Result<Vec<State>, String> {
@@ -43,16 +51,16 @@ pub fn smoke_states(spec: &RobotSpec, seed: u64) -> Result<Vec<State>, String> {
         sim.terrain.kind = kind;
         sim.terrain.length = 12.0;
         let model = SimModel::new(spec.clone(), sim).map_err(|e| e.to_string())?;
-        let mut venv =
-            VecEnv::new(model.clone(), 8, 1, seed + k as u64).map_err(|e| e.to_string())?;
+        let mut venv = VecEnv::new(model.clone(), SMOKE_ENVS, 1, seed + k as u64)
+            .map_err(|e| e.to_string())?;
         let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-        let mut actions = vec![0.0f32; 8 * model.num_actions()];
-        for step in 0..40 {
+        let mut actions = vec![0.0f32; SMOKE_ENVS * model.num_actions()];
+        for step in 0..SMOKE_STEPS {
             let noise = if step < 10 { 0.2 } else { 2.0 };
             actions
                 .iter_mut()
                 .for_each(|a| *a = rng.random_range(-noise..=noise));
-            let mut slots = vec![State::ZERO; 8];
+            let mut slots = vec![State::ZERO; SMOKE_ENVS];
             venv.step_with(&actions, &mut slots, |s, _, slot| *slot = *s)
                 .map_err(|e| e.to_string())?;
             states.extend(slots);
@@ -126,4 +134,27 @@ pub fn smoke_test(
         mean: sum / states.len().max(1) as f64,
         terms: names,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rewards must meet fallen robots on each terrain, with the seeds the worker (7) and
+    /// `stride bench reward` (3) use.
+    #[test]
+    fn smoke_states_include_falls_on_every_terrain() {
+        for seed in [7, 3] {
+            let states = smoke_states(&RobotSpec::humanoid16(), seed).unwrap();
+            let per_terrain = SMOKE_STEPS * SMOKE_ENVS;
+            assert_eq!(states.len(), 2 * per_terrain);
+            for (k, rollout) in states.chunks(per_terrain).enumerate() {
+                let falls = rollout.iter().filter(|s| s.fallen).count();
+                assert!(
+                    falls >= 2,
+                    "seed {seed}, terrain {k}: {falls} fallen states"
+                );
+            }
+        }
+    }
 }
