@@ -84,11 +84,11 @@ pub struct RunArgs {
     /// Ask for feedback on the terminal between iterations.
     #[arg(long)]
     interactive: bool,
-    /// Wall-time guard of one candidate's training, in minutes [default: 30]. The budget is
+    /// Wall-time guard of one candidate's training, in minutes [default: 10]. The budget is
     /// --candidate-steps; the guard only stops a training that would overrun, and says so.
     #[arg(long, value_name = "M")]
     candidate_minutes: Option<f64>,
-    /// Environment steps per candidate [default: 1200000].
+    /// Environment steps per candidate [default: 400000].
     #[arg(long, value_name = "N")]
     candidate_steps: Option<u64>,
     /// Wall-time guard of each final training, in minutes [default: 60].

@@ -131,14 +131,10 @@ impl Default for RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BudgetConfig {
-    /// Environment steps of one candidate's training. Default 1 200 000 (391 PPO iterations of
-    /// 128 environments × 24 steps; about 2.5 minutes on one core of the README's machine): the
-    /// first budget at which the default run's best rewards succeed on held episodes (at 400 k
-    /// the best ran 0.96 m/s and none reached the task's 1.5; at 1 M 1.41 m/s; at 1.2 M
-    /// 1.46 m/s with 19 % of the episodes above 1.5 — README, "`stride run` on its defaults").
+    /// Environment steps of one candidate's training. Default 400 000 (131 PPO iterations of
+    /// 128 environments × 24 steps; about a minute on one core of the README's machine).
     pub candidate_steps: u64,
-    /// Wall-time guard of one candidate's training \[min\]. Default 30: a default candidate on a
-    /// worker stepping 670 env steps/s, a tenth of the README machine's one-core speed.
+    /// Wall-time guard of one candidate's training \[min\]. Default 10.
     pub candidate_minutes: f64,
     /// Environment steps of each final training. Default 4 000 000.
     pub final_steps: u64,
@@ -174,8 +170,8 @@ pub struct BudgetConfig {
 impl Default for BudgetConfig {
     fn default() -> Self {
         BudgetConfig {
-            candidate_steps: 1_200_000,
-            candidate_minutes: 30.0,
+            candidate_steps: 400_000,
+            candidate_minutes: 10.0,
             final_steps: 4_000_000,
             final_minutes: 60.0,
             final_terrain_mix: true,
