@@ -39,14 +39,14 @@ const SMOKE_STEPS: usize = 80;
 /// Robots per smoke rollout.
 const SMOKE_ENVS: usize = 8;
 
+/// The grounds of the smoke rollouts, one rollout each: level and rough.
+const SMOKE_TERRAINS: [TerrainKind; 2] = [TerrainKind::Flat, TerrainKind::RandomUniform];
+
 /// Real states: a few seconds of random-action rollouts on flat and rough ground, including falls
 /// and resets, so rewards meet upright, tilted, fallen and airborne robots.
 pub fn smoke_states(spec: &RobotSpec, seed: u64) -> Result<Vec<State>, String> {
     let mut states = Vec::new();
-    for (k, kind) in [TerrainKind::Flat, TerrainKind::RandomUniform]
-        .into_iter()
-        .enumerate()
-    {
+    for (k, kind) in SMOKE_TERRAINS.into_iter().enumerate() {
         let mut sim = SimConfig::default();
         sim.terrain.kind = kind;
         sim.terrain.length = 12.0;
@@ -147,7 +147,7 @@ mod tests {
         for seed in [7, 3] {
             let states = smoke_states(&RobotSpec::humanoid16(), seed).unwrap();
             let per_terrain = SMOKE_STEPS * SMOKE_ENVS;
-            assert_eq!(states.len(), 2 * per_terrain);
+            assert_eq!(states.len(), SMOKE_TERRAINS.len() * per_terrain);
             for (k, rollout) in states.chunks(per_terrain).enumerate() {
                 let falls = rollout.iter().filter(|s| s.fallen).count();
                 assert!(
