@@ -49,7 +49,10 @@ pub enum Pipeline {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PpoConfig {
-    /// Parallel environments. Default 128 (walking.md: more updates per minute than 256).
+    /// Parallel environments. Default 64: with 8 minibatches, twice the updates of 128 per
+    /// environment step at the same cost per step, and at a candidate's 400 k steps the policies of
+    /// eight reward × seed pairs ran 1.06 m/s mean against 0.50 with 128 × 4 (README, "Training:
+    /// the rollout and minibatch sweep"); 256 was slower still.
     pub num_envs: usize,
     /// Steps per environment per iteration. Default 24.
     pub num_steps: usize,
@@ -73,7 +76,9 @@ pub struct PpoConfig {
     pub gae_lambda: f32,
     /// Epochs over each rollout. Default 5.
     pub update_epochs: usize,
-    /// Minibatches per epoch. Default 4.
+    /// Minibatches per epoch. Default 8 (192 samples, 384 with mirror images): more gradient
+    /// steps per rollout for the same work; 16 and 32 learned slower (README, "Training: the
+    /// rollout and minibatch sweep").
     pub num_minibatches: usize,
     /// Surrogate (and value) clip ε. Default 0.2.
     pub clip_coef: f32,
@@ -119,7 +124,7 @@ pub struct PpoConfig {
 impl Default for PpoConfig {
     fn default() -> Self {
         PpoConfig {
-            num_envs: 128,
+            num_envs: 64,
             num_steps: 24,
             learning_rate: 5e-4,
             schedule: LrSchedule::Fixed,
@@ -129,7 +134,7 @@ impl Default for PpoConfig {
             gamma: 0.99,
             gae_lambda: 0.95,
             update_epochs: 5,
-            num_minibatches: 4,
+            num_minibatches: 8,
             clip_coef: 0.2,
             clip_vloss: true,
             vf_coef: 1.0,

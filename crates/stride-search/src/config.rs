@@ -131,8 +131,8 @@ impl Default for RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BudgetConfig {
-    /// Environment steps of one candidate's training. Default 400 000 (131 PPO iterations of
-    /// 128 environments × 24 steps; about a minute on one core of the README's machine). 1.2 M
+    /// Environment steps of one candidate's training. Default 400 000 (261 PPO iterations of
+    /// 64 environments × 24 steps; about a minute on one core of the README's machine). 1.2 M
     /// was measured on the default run and not taken: three times the training, still no
     /// candidate succeeding on the default seed (three of twelve on seed 1), and a final policy
     /// that fell more (README, "`stride run` on its defaults").
