@@ -242,7 +242,9 @@ pub struct TrainConfig {
     pub pipeline: Pipeline,
     /// Forward speed an episode must average to count as a success \[m/s\]. Default 1.0.
     pub target_speed: f64,
-    /// Save a checkpoint every this many iterations (and at the end). Default 50.
+    /// Save a checkpoint every this many iterations (and at the end). Default 100: 153 600
+    /// environment steps at the default 64 × 24, as 50 iterations were at 128 × 24. The final
+    /// stage validates every checkpoint on each terrain, so this sets that stage's cost.
     pub checkpoint_every: u64,
     /// Command and terrain-level curriculum (`None`: fixed command range, level 0). Default none.
     pub curriculum: Option<CurriculumConfig>,
@@ -262,7 +264,7 @@ impl Default for TrainConfig {
             threads: 2,
             pipeline: Pipeline::Overlapped,
             target_speed: 1.0,
-            checkpoint_every: 50,
+            checkpoint_every: 100,
             curriculum: None,
             human_reference: false,
         }
