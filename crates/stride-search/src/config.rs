@@ -133,9 +133,10 @@ impl Default for RunConfig {
 pub struct BudgetConfig {
     /// Environment steps of one candidate's training. Default 400 000 (261 PPO iterations of
     /// 64 environments × 24 steps; about a minute on one core of the README's machine). 1.2 M
-    /// was measured on the default run with the previous PPO default (128 × 4) and not taken: three times the training, still no
-    /// candidate succeeding on the default seed (three of twelve on seed 1), and a final policy
-    /// that fell more (README, "`stride run` on its defaults").
+    /// was measured on the default run with the previous PPO default (128 × 4) and not taken:
+    /// three times the training, still no candidate succeeding on the default seed (three of
+    /// twelve on seed 1), and a final policy that fell more (README, "`stride run` on its
+    /// defaults").
     pub candidate_steps: u64,
     /// Wall-time guard of one candidate's training \[min\]. Default 10.
     pub candidate_minutes: f64,
