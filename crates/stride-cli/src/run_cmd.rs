@@ -88,7 +88,7 @@ pub struct RunArgs {
     /// --candidate-steps; the guard only stops a training that would overrun, and says so.
     #[arg(long, value_name = "M")]
     candidate_minutes: Option<f64>,
-    /// Environment steps per candidate [default: 400000].
+    /// Environment steps per candidate [default: 600000].
     #[arg(long, value_name = "N")]
     candidate_steps: Option<u64>,
     /// Wall-time guard of each final training, in minutes [default: 60].

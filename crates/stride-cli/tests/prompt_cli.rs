@@ -28,9 +28,9 @@ fn stride_prompt_carries_the_environment_code_and_the_robot() {
         "at least 1.5 m/s",                  // success criterion
         "positive hip pitch swings the leg", // robot notes
         "```rust",                           // code tip
-        // The training every candidate gets, from the run's defaults: 400 000 steps of 64
+        // The training every candidate gets, from the run's defaults: 600 000 steps of 64
         // environments × 24 steps per update.
-        "for 400000 environment steps: 261 updates, about 125 s of experience per environment",
+        "for 600000 environment steps: 391 updates, about 188 s of experience per environment",
         "default angle + 0.25 rad × action",
         "repeats every 0.8 s",
     ] {

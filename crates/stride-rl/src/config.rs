@@ -15,6 +15,9 @@ pub enum LrSchedule {
     Adaptive,
     /// Constant.
     Fixed,
+    /// From `learning_rate` down to zero over the training's steps, set before each update from
+    /// the share of the budget spent when its rollout began (CleanRL's `anneal_lr`).
+    Linear,
 }
 
 /// What PPO's ratio is clipped around when the samples were not acted by the learner as it
@@ -61,7 +64,9 @@ pub struct PpoConfig {
     /// Learning-rate schedule. Default fixed: on this humanoid with 128 × 24 samples per iteration
     /// the adaptive rule's per-minibatch KL stayed near 0.02 even at lr 1e-4, pinning the rate at its
     /// floor; a fixed 5e-4 reached standing in half the steps (README, "Training"; walking.md saw the
-    /// same). rsl_rl's default is adaptive.
+    /// same). rsl_rl's default is adaptive. `linear` (CleanRL's default) held 0.82 m/s mean where
+    /// fixed held 1.21 on four candidates' 400 k-step jobs (README, "Training: the rollout and
+    /// minibatch sweep").
     pub schedule: LrSchedule,
     /// Target KL of the adaptive schedule. Default 0.01.
     pub desired_kl: f32,

@@ -172,6 +172,14 @@ impl Ppo {
         self.lr
     }
 
+    /// Tells the learner how much of the training's budget was spent when the rollout it learns
+    /// from next began; the linear schedule sets its rate from it, the others ignore it.
+    pub fn set_progress(&mut self, fraction: f64) {
+        if self.cfg.schedule == LrSchedule::Linear {
+            self.lr = self.cfg.learning_rate * (1.0 - fraction.clamp(0.0, 1.0)) as f32;
+        }
+    }
+
     /// The action log-std parameters.
     pub fn log_std(&self) -> &[f32] {
         let [_, s, _] = self.net.shape().ranges();

@@ -141,6 +141,7 @@ pub fn train(
     let model: Arc<SimModel> = SimModel::new(setup.spec.clone(), setup.sim.clone())?;
     let mut venv = VecEnv::new(model.clone(), p.num_envs, cfg.threads, cfg.seed)?;
     let (no, na, ne) = (model.num_observations(), model.num_actions(), p.num_envs);
+    let batch = (ne * p.num_steps) as u64;
     let shape = ActorCritic::new(no, na, &p.actor_hidden, &p.critic_hidden);
     let mut rng = Pcg64::seed_from_u64(cfg.seed ^ 0x5EED_0FAC_7000);
     let params = shape.init(p.init_noise_std, &mut rng);
@@ -230,11 +231,14 @@ pub fn train(
             None => {
                 let rollout = col.collect(p, ppo.net.as_mut(), &progress, &mut buf, &mut rng)?;
                 let t_collect = t_iter.elapsed().as_secs_f64();
+                ppo.set_progress(fraction);
                 let update = ppo.update(&mut buf, &rollout.last_values, &mut rng);
                 (rollout, Some(update), t_collect)
             }
             Some(actor) => {
                 actor.params_mut().copy_from_slice(ppo.net.params());
+                // The pending rollout began one rollout before this one.
+                ppo.set_progress(progress_of(env_steps.saturating_sub(batch)));
                 let learn = pending_values.take();
                 let (rollout, update, t_collect) = std::thread::scope(|s| {
                     let learner = learn.map(|values| {
@@ -256,7 +260,7 @@ pub fn train(
         if let Some(u) = &update {
             check_finite(u, &ppo, iteration)?;
         }
-        env_steps += (ne * p.num_steps) as u64;
+        env_steps += batch;
         let elapsed = t_iter.elapsed().as_secs_f64();
         let fitness = FitnessStats::of(&rollout.episodes, episode_length, cfg.target_speed);
         if fitness.episodes > 0 {
@@ -266,7 +270,7 @@ pub fn train(
             iteration,
             env_steps,
             elapsed_s: start.elapsed().as_secs_f64(),
-            fps: (ne * p.num_steps) as f64 / elapsed,
+            fps: batch as f64 / elapsed,
             collect_share: t_collect / elapsed,
             reward: rollout.mean_reward,
             reward_terms: rollout.terms,
@@ -308,6 +312,7 @@ pub fn train(
     }
     if let Some(values) = pending_values.take() {
         // The overlapped pipeline's last rollout has not been learned from yet.
+        ppo.set_progress(progress_of(env_steps.saturating_sub(batch)));
         let update = ppo.update(&mut pending, &values, &mut learner_rng);
         check_finite(&update, &ppo, iteration)?;
     }

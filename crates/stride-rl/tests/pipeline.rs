@@ -2,15 +2,16 @@
 //! deterministic as the sequential one (the same result on any thread count, and not the same
 //! result as sequential, since it learns from one update older data); a checkpoint hook can end
 //! training; the walk benchmark stops at the first checkpoint that walks; mirror augmentation
-//! makes the policy act alike on both sides.
+//! makes the policy act alike on both sides; the linear learning-rate schedule sets each update's
+//! rate from the share of the budget spent when its rollout began, in either pipeline.
 
 mod common;
 
 use std::path::Path;
 
 use stride_rl::{
-    Checkpoint, CpuPolicy, Flow, IterationMetrics, Mirror, Pipeline, PolicyNet, TrainObserver,
-    TrainSetup, WalkCriterion,
+    Checkpoint, CpuPolicy, Flow, IterationMetrics, LrSchedule, Mirror, Pipeline, PolicyNet,
+    TrainObserver, TrainSetup, WalkCriterion,
 };
 
 #[derive(Default)]
@@ -70,6 +71,35 @@ fn the_overlapped_pipeline_is_deterministic_on_any_thread_count_and_learns_from_
     assert_eq!(log1[0].update.applied_minibatches, 0);
     assert!(log1[1..].iter().all(|m| m.update.applied_minibatches > 0));
     assert!(log_seq.iter().all(|m| m.update.applied_minibatches > 0));
+}
+
+#[test]
+fn the_linear_schedule_anneals_by_the_budget_spent_before_each_learned_rollout() {
+    let rates = |pipeline| {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = setup(dir.path(), pipeline, 2, 5);
+        s.train.ppo.schedule = LrSchedule::Linear;
+        let mut log = Log::default();
+        stride_rl::train(&s, &stride_reward::HUMAN, &mut log).unwrap();
+        let lr0 = s.train.ppo.learning_rate as f64;
+        log.iterations
+            .iter()
+            .map(|m| m.update.learning_rate / lr0)
+            .collect::<Vec<f64>>()
+    };
+    let close = |got: Vec<f64>, want: &[f64]| {
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g - w).abs() < 1e-6,
+                "learning rates {got:?}, expected {want:?}"
+            );
+        }
+    };
+    // Sequentially iteration k learns from its own rollout, begun after k of the 5 rollouts.
+    close(rates(Pipeline::Sequential), &[1.0, 0.8, 0.6, 0.4, 0.2]);
+    // Overlapped, iteration k learns from rollout k − 1 (the first learns nothing: full rate).
+    close(rates(Pipeline::Overlapped), &[1.0, 1.0, 0.8, 0.6, 0.4]);
 }
 
 #[test]

@@ -131,12 +131,12 @@ impl Default for RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BudgetConfig {
-    /// Environment steps of one candidate's training. Default 400 000 (261 PPO iterations of
-    /// 64 environments × 24 steps; about a minute on one core of the README's machine). 1.2 M
-    /// was measured on the default run with the previous PPO default (128 × 4) and not taken:
-    /// three times the training, still no candidate succeeding on the default seed (three of
-    /// twelve on seed 1), and a final policy that fell more (README, "`stride run` on its
-    /// defaults").
+    /// Environment steps of one candidate's training. Default 600 000 (391 PPO iterations of
+    /// 64 environments × 24 steps; about two minutes on one core of the README's machine): the
+    /// default run's four best rewards, trained again from their own jobs, ran 1.21 m/s held
+    /// with 1 % success on 400 k steps and 1.47 m/s with 66 % on 600 k (800 k: 1.58 m/s, 70 %;
+    /// README, "`stride run` on its defaults"). 1.2 M was measured with the previous PPO default
+    /// (128 × 4) and not taken.
     pub candidate_steps: u64,
     /// Wall-time guard of one candidate's training \[min\]. Default 10.
     pub candidate_minutes: f64,
@@ -174,7 +174,7 @@ pub struct BudgetConfig {
 impl Default for BudgetConfig {
     fn default() -> Self {
         BudgetConfig {
-            candidate_steps: 400_000,
+            candidate_steps: 600_000,
             candidate_minutes: 10.0,
             final_steps: 4_000_000,
             final_minutes: 60.0,
