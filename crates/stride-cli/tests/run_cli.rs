@@ -256,7 +256,7 @@ fn recorded_replies_with_failures_repairs_reflection_and_final_stage() {
 }
 
 #[test]
-fn the_final_stage_keeps_the_checkpoint_validation_scores_best_on_its_worst_terrain() {
+fn the_final_stage_keeps_the_checkpoint_validation_scores_best() {
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
     let args = offline(
@@ -299,7 +299,9 @@ fn the_final_stage_keeps_the_checkpoint_validation_scores_best_on_its_worst_terr
     for s in &v.scores {
         let names: Vec<&str> = s.no_fall_speed.iter().map(|(t, _)| t.name()).collect();
         assert_eq!(names, ["flat", "wave", "random-uniform"]);
-        for (t, recorded) in &s.no_fall_speed {
+        let success_names: Vec<&str> = s.success_rate.iter().map(|(t, _)| t.name()).collect();
+        assert_eq!(success_names, names);
+        for ((t, recorded), (_, success)) in s.no_fall_speed.iter().zip(&s.success_rate) {
             let out = stride(
                 &[
                     "eval",
@@ -315,6 +317,8 @@ fn the_final_stage_keeps_the_checkpoint_validation_scores_best_on_its_worst_terr
                     "2.5",
                     "--seed",
                     &v.seed.to_string(),
+                    "--target-speed",
+                    &spec.eval.target_speed.to_string(),
                     "--json",
                 ]
                 .map(String::from),
@@ -322,18 +326,28 @@ fn the_final_stage_keeps_the_checkpoint_validation_scores_best_on_its_worst_terr
             ok(&out);
             let e: Value = serde_json::from_slice(&out.stdout).unwrap();
             assert_eq!(e["no_fall_speed"].as_f64(), Some(*recorded), "{e}");
+            assert_eq!(e["success_rate"].as_f64(), Some(*success), "{e}");
         }
     }
-    // The kept policy is the one whose worst terrain did best (the later one of a tie), and the
-    // held figures are that policy's.
-    let worst = |s: &stride_search::job::ValidationScore| {
-        s.no_fall_speed
+    // The kept policy is the one with the most validation success over the terrains, then the
+    // best worst terrain (the later one of a tie), and the held figures are that policy's.
+    let key = |s: &stride_search::job::ValidationScore| {
+        let success = s.success_rate.iter().map(|(_, x)| *x).sum::<f64>() / 3.0;
+        let worst = s
+            .no_fall_speed
             .iter()
             .map(|(_, x)| *x)
-            .fold(f64::INFINITY, f64::min)
+            .fold(f64::INFINITY, f64::min);
+        (success, worst)
     };
-    let top = v.scores.iter().map(worst).fold(f64::NEG_INFINITY, f64::max);
-    let kept = v.scores.iter().rposition(|s| worst(s) == top).unwrap();
+    let top = v
+        .scores
+        .iter()
+        .map(key)
+        .fold((f64::NEG_INFINITY, f64::NEG_INFINITY), |a, b| {
+            if b >= a { b } else { a }
+        });
+    let kept = v.scores.iter().rposition(|s| key(s) == top).unwrap();
     assert_eq!(job.policy, v.scores[kept].policy);
     let expected_iteration = (kept < 3).then_some(v.scores[kept].iteration);
     assert_eq!(job.selected_iteration, expected_iteration);

@@ -75,13 +75,15 @@ pub struct EvalPlan {
 pub enum PolicyChoice {
     /// The last weights: a search candidate is judged on what its budget taught.
     Last,
-    /// Of every checkpoint and the last weights, the one whose worst terrain (of the plan's
-    /// terrains, or the training terrain) has the highest no-fall speed (mean speed with a
-    /// fallen episode counting nothing, `stride_rl::fitness::no_fall_speed`) on validation
-    /// episodes, seeded apart from the held ones, so the held score of the choice is not
-    /// selected on. A long training's falls swing from checkpoint to checkpoint (README,
-    /// "Training: time to walk": 0 % and 88 % at checks 0.8 M steps apart); this keeps the
-    /// checkpoint that loses least to them on its hardest terrain.
+    /// Of every checkpoint and the last weights, the one that succeeds on the most validation
+    /// episodes (the task's target speed without a fall; mean over the plan's terrains, or the
+    /// training terrain), then the one whose worst terrain has the highest no-fall speed (mean
+    /// speed with a fallen episode counting nothing, `stride_rl::fitness::no_fall_speed`), then
+    /// the later one. Validation episodes are seeded apart from the held ones, so the held score
+    /// of the choice is not selected on. A long training's falls swing from checkpoint to
+    /// checkpoint (README, "Training: time to walk": 0 % and 88 % at checks 0.8 M steps apart);
+    /// success counts a fall as a lost episode however fast the others run, where no-fall speed
+    /// lets speed buy back falls (README, "`stride run` on its defaults").
     Validated,
 }
 
@@ -101,11 +103,19 @@ pub struct ValidationScore {
     pub iteration: u64,
     /// Its file.
     pub policy: PathBuf,
+    /// Share of the episodes that reach the target speed without a fall, per terrain.
+    pub success_rate: Vec<(TerrainKind, f64)>,
     /// Mean speed with a fallen episode counting nothing, per terrain \[m/s\].
     pub no_fall_speed: Vec<(TerrainKind, f64)>,
 }
 
 impl ValidationScore {
+    /// The success rate over every terrain's episodes (each terrain has as many; 0 with none).
+    pub fn success(&self) -> f64 {
+        let n = self.success_rate.len().max(1) as f64;
+        self.success_rate.iter().map(|(_, v)| *v).sum::<f64>() / n
+    }
+
     /// The worst terrain's no-fall speed (−∞ with no terrain).
     pub fn worst(&self) -> f64 {
         self.no_fall_speed
@@ -117,11 +127,12 @@ impl ValidationScore {
 }
 
 impl Validation {
-    /// The policy whose worst terrain did best; the later one of a tie.
+    /// The policy with the highest success over the terrains, then the highest worst-terrain
+    /// no-fall speed; the later one of a tie.
     pub fn best(&self) -> Option<&ValidationScore> {
         let mut best: Option<&ValidationScore> = None;
         for s in &self.scores {
-            if best.is_none_or(|b| s.worst() >= b.worst()) {
+            if best.is_none_or(|b| (s.success(), s.worst()) >= (b.success(), b.worst())) {
                 best = Some(s);
             }
         }
@@ -339,19 +350,24 @@ fn validate(
     let seed = spec.eval.seed ^ VALIDATION_SEED;
     let mut scores = Vec::new();
     for (iteration, policy) in checkpoints {
-        let mut no_fall_speed = Vec::new();
+        let (mut success_rate, mut no_fall_speed) = (Vec::new(), Vec::new());
         for &kind in &terrains {
-            no_fall_speed.push((
-                kind,
-                evaluate(spec, robot, policy, kind, seed)?.no_fall_speed,
-            ));
+            let e = evaluate(spec, robot, policy, kind, seed)?;
+            success_rate.push((kind, e.fitness.success_rate));
+            no_fall_speed.push((kind, e.no_fall_speed));
         }
         let s = ValidationScore {
             iteration: *iteration,
             policy: policy.clone(),
+            success_rate,
             no_fall_speed,
         };
-        tracing::info!(iteration, worst = s.worst(), "validated checkpoint");
+        tracing::info!(
+            iteration,
+            success = s.success(),
+            worst = s.worst(),
+            "validated checkpoint"
+        );
         scores.push(s);
     }
     Ok(Validation { seed, scores })
@@ -400,4 +416,61 @@ fn checkpoints(dir: &Path) -> Result<Vec<(u64, PathBuf)>, SearchError> {
     }
     out.sort();
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn score(iteration: u64, success: [f64; 2], no_fall_speed: [f64; 2]) -> ValidationScore {
+        let t = [TerrainKind::Flat, TerrainKind::Wave];
+        ValidationScore {
+            iteration,
+            policy: PathBuf::from(format!("iter_{iteration}.json")),
+            success_rate: t.into_iter().zip(success).collect(),
+            no_fall_speed: t.into_iter().zip(no_fall_speed).collect(),
+        }
+    }
+
+    fn kept(scores: Vec<ValidationScore>) -> u64 {
+        let v = Validation { seed: 0, scores };
+        v.best().expect("scores to choose from").iteration
+    }
+
+    #[test]
+    fn validation_keeps_the_most_success_then_the_best_worst_terrain_then_the_later() {
+        // Speed does not buy back falls: 2 of 32 more wave episodes succeed at 1 300 than at the
+        // end, whose no-fall speed is higher on every terrain (the default run's final stage).
+        let fast = score(2605, [1.0, 0.875], [2.62, 1.90]);
+        let steady = score(1300, [0.969, 0.938], [1.80, 1.80]);
+        assert_eq!(kept(vec![steady, fast]), 1300);
+        // Equal success: the worst terrain's no-fall speed decides, whichever terrain it is.
+        let slow_wave = score(100, [0.5, 0.5], [2.0, 0.4]);
+        let even = score(200, [0.5, 0.5], [0.9, 0.8]);
+        assert_eq!(kept(vec![even, slow_wave]), 200);
+        // A full tie keeps the later policy.
+        assert_eq!(
+            kept(vec![
+                score(7, [0.0; 2], [0.3; 2]),
+                score(9, [0.0; 2], [0.3; 2])
+            ]),
+            9
+        );
+        // Nothing succeeds: as before, the worst terrain's no-fall speed.
+        assert_eq!(
+            kept(vec![
+                score(1, [0.0; 2], [1.2, 0.9]),
+                score(2, [0.0; 2], [1.0, 0.6])
+            ]),
+            1
+        );
+        assert!(
+            Validation {
+                seed: 0,
+                scores: vec![]
+            }
+            .best()
+            .is_none()
+        );
+    }
 }
