@@ -135,8 +135,8 @@ pub struct BudgetConfig {
     /// 64 environments × 24 steps; about two minutes on one core of the README's machine): the
     /// default run's four best rewards, trained again from their own jobs, ran 1.21 m/s held
     /// with 1 % success on 400 k steps and 1.47 m/s with 66 % on 600 k (800 k: 1.58 m/s, 70 %;
-    /// README, "`stride run` on its defaults"). 1.2 M was measured with the previous PPO default
-    /// (128 × 4) and not taken.
+    /// README, "Training: the rollout and minibatch sweep"). 1.2 M was measured with the previous
+    /// PPO default (128 × 4) and not taken.
     pub candidate_steps: u64,
     /// Wall-time guard of one candidate's training \[min\]. Default 10.
     pub candidate_minutes: f64,

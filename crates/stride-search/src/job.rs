@@ -83,7 +83,7 @@ pub enum PolicyChoice {
     /// of the choice is not selected on. A long training's falls swing from checkpoint to
     /// checkpoint (README, "Training: time to walk": 0 % and 88 % at checks 0.8 M steps apart);
     /// success counts a fall as a lost episode however fast the others run, where no-fall speed
-    /// lets speed buy back falls (README, "`stride run` on its defaults").
+    /// lets speed buy back falls (README, "The search", step 4, the rules compared).
     Validated,
 }
 
