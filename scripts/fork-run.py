@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""Fork a finished or stopped `stride run` after its first N iterations, so that a change to the
+prompts or the reflection can be measured on the very same replies and trainings up to there
+(the README's real-LLM rows `tried` and `stride-v4` were made this way).
+
+Usage: scripts/fork-run.py SRC_RUN DEST_RUN --keep N [--llm-url URL] [--record DIR] [--transcript DIR]
+
+Copies SRC_RUN to DEST_RUN and removes from the copy everything of iterations N and later: their
+candidate folders, replies, candidate records, reflections, training starts and executor handles,
+and the summary, report and TensorBoard events (a resume writes them again). The reflection
+recorded after iteration N-1 is removed too, so the resumed run builds it with the binary that
+resumes it. --llm-url and --record rewrite the LLM's base URL and the recording folder in the
+copy's run.toml (a resume reads only that file); --transcript copies the recordings of the kept
+iterations from DIR into the new recording folder, so the fork's transcript is whole.
+Then: `stride run --resume DEST_RUN`.
+"""
+import argparse
+import json
+import os
+import re
+import shutil
+import sqlite3
+import sys
+
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("src")
+ap.add_argument("dest")
+ap.add_argument("--keep", type=int, required=True, help="iterations to keep (0 keeps none)")
+ap.add_argument("--llm-url", help="new [config.llm] base_url")
+ap.add_argument("--record", help="new [config.llm] record folder")
+ap.add_argument("--transcript", help="recordings of SRC to copy for the kept iterations")
+a = ap.parse_args()
+
+if os.path.exists(a.dest):
+    sys.exit(f"fork-run: {a.dest} exists; choose a new folder")
+if not os.path.isfile(os.path.join(a.src, "run.toml")):
+    sys.exit(f"fork-run: {a.src}/run.toml not found: not a run folder")
+shutil.copytree(a.src, a.dest, symlinks=True)
+
+for name in ["summary.json", "report.html"]:
+    p = os.path.join(a.dest, name)
+    if os.path.exists(p):
+        os.remove(p)
+shutil.rmtree(os.path.join(a.dest, "tb"), ignore_errors=True)
+
+db = sqlite3.connect(os.path.join(a.dest, "stride.db"))
+terrains = [r[0] for r in db.execute("select distinct terrain from candidates")]
+dropped = [r[0] for r in db.execute("select id from candidates where iteration >= ?", (a.keep,))]
+with db:
+    db.execute("delete from replies where iteration >= ?", (a.keep,))
+    db.execute("delete from candidates where iteration >= ?", (a.keep,))
+    # The reflection of iteration k is what iteration k + 1 is asked with.
+    db.execute("delete from feedback where iteration >= ?", (a.keep - 1,))
+    for cid in dropped:
+        db.execute("delete from training_starts where id = ?", (cid,))
+        db.execute("delete from meta where key = ?", (f"job:{cid}",))
+db.close()
+for t in terrains:
+    tdir = os.path.join(a.dest, t)
+    for d in os.listdir(tdir):
+        m = re.fullmatch(r"i(\d+)", d)
+        if m and int(m.group(1)) >= a.keep:
+            shutil.rmtree(os.path.join(tdir, d))
+        elif d == "final":
+            shutil.rmtree(os.path.join(tdir, d))
+
+toml = os.path.join(a.dest, "run.toml")
+s = open(toml).read()
+if a.llm_url:
+    s, n = re.subn(r'(?m)^base_url = ".*"$', f'base_url = "{a.llm_url}"', s)
+    if n != 1:
+        sys.exit(f"fork-run: {toml}: expected one base_url line, found {n}")
+if a.record:
+    s, n = re.subn(r'(?m)^record = ".*"$', f'record = "{os.path.abspath(a.record)}"', s)
+    if n != 1:
+        sys.exit(f"fork-run: {toml}: expected one record line (the source run recorded nothing?), found {n}")
+    os.makedirs(a.record, exist_ok=True)
+open(toml, "w").write(s)
+
+if a.transcript:
+    if not a.record:
+        sys.exit("fork-run: --transcript needs --record")
+    for f in os.listdir(a.transcript):
+        r = json.load(open(os.path.join(a.transcript, f)))
+        if r["turn"]["iteration"] < a.keep:
+            shutil.copy(os.path.join(a.transcript, f), a.record)
+print(f"forked {a.src} -> {a.dest}: kept iterations 0..{a.keep - 1}, dropped {len(dropped)} candidates")
