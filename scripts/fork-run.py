@@ -4,13 +4,15 @@ prompts or the reflection can be measured on the very same replies and trainings
 (the README's real-LLM rows `tried` and `stride-v4` were made this way).
 
 Usage: scripts/fork-run.py SRC_RUN DEST_RUN --keep N [--llm-url URL] [--record DIR] [--transcript DIR]
+                           [--prompts DIR]
 
 Copies SRC_RUN to DEST_RUN and removes from the copy everything of iterations N and later: their
 candidate folders, replies, candidate records, reflections, training starts and executor handles,
 and the summary, report and TensorBoard events (a resume writes them again). The reflection
 recorded after iteration N-1 is removed too, so the resumed run builds it with the binary that
 resumes it. --llm-url and --record rewrite the LLM's base URL and the recording folder in the
-copy's run.toml (a resume reads only that file); --transcript copies the recordings of the kept
+copy's run.toml (a resume reads only that file), and --prompts sets its folder of prompt
+templates (`stride run --prompts`), the change being measured; --transcript copies the recordings of the kept
 iterations from DIR into the new recording folder, so the fork's transcript is whole.
 Then: `stride run --resume DEST_RUN`.
 """
@@ -29,6 +31,7 @@ ap.add_argument("--keep", type=int, required=True, help="iterations to keep (0 k
 ap.add_argument("--llm-url", help="new [config.llm] base_url")
 ap.add_argument("--record", help="new [config.llm] record folder")
 ap.add_argument("--transcript", help="recordings of SRC to copy for the kept iterations")
+ap.add_argument("--prompts", help="new [config] prompts folder (template overrides)")
 a = ap.parse_args()
 
 if os.path.exists(a.dest):
@@ -75,6 +78,17 @@ if a.record:
     if n != 1:
         sys.exit(f"fork-run: {toml}: expected one record line (the source run recorded nothing?), found {n}")
     os.makedirs(a.record, exist_ok=True)
+if a.prompts:
+    line = f'prompts = "{os.path.abspath(a.prompts)}"'
+    # Keys of [config] come before its first sub-table; replace the key there or add it.
+    head, sep, rest = s.partition("\n[config]\n")
+    if not sep:
+        sys.exit(f"fork-run: {toml}: no [config] table")
+    body, sub, tail = rest.partition("\n[")
+    body, n = re.subn(r'(?m)^prompts = ".*"$', line, body)
+    if n == 0:
+        body = line + "\n" + body
+    s = head + sep + body + sub + tail
 open(toml, "w").write(s)
 
 if a.transcript:

@@ -123,8 +123,9 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
     // with a population of 2; `ship-s*`: fresh runs of this version with a population of 2;
     // `stride-v2-s*` and `pop-v2-s*`: fresh runs with the overlapped, mirrored trainer, greedy and
     // with a population of 2; `stride-v3-s*`: fresh greedy runs with the fall penalty sized in
-    // seconds of progress pay by the system prompt; `stride-v4-s*`: the stride-v3 runs continued
-    // from iteration 0 with the reflection that asks for at most three changes per revision.
+    // seconds of progress pay by the system prompt; `stride-v4-s*` and `stride-v5-s*`: the
+    // stride-v3 runs continued from iteration 0 with two reflections measured and not taken
+    // (`bench/prompts/stride-small-revisions`, `bench/prompts/stride-speed-fall`).
     for (name, extra) in [
         ("stride-s0", &[][..]),
         ("stride-s1", &[]),
@@ -147,6 +148,10 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("stride-v4-s1", &[]),
         ("stride-v4-s2", &[]),
         ("stride-v4-s3", &[]),
+        ("stride-v5-s0", &[]),
+        ("stride-v5-s1", &[]),
+        ("stride-v5-s2", &[]),
+        ("stride-v5-s3", &[]),
     ] {
         let (out, _dir) = check_against_the_real_run(name, "stride", extra);
         // The context states the replay's own budget, not the recorded one, and the reflection
@@ -161,7 +166,6 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
             prompt.contains("reward split over the last tenth"),
             "{name}"
         );
-        assert!(prompt.contains("make at most three changes"), "{name}");
     }
 }
 

@@ -1,0 +1,125 @@
+//! `scripts/fork-run.py`, the tool the README's forked real-LLM rows were made with: a run cut after
+//! its first iteration and resumed with other prompt templates keeps that iteration's candidates to
+//! the last digit, asks the later iterations again with the new templates, and records a whole
+//! transcript.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use common::{assert_success, stride, tiny_train_config};
+
+fn repo(path: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(path)
+        .display()
+        .to_string()
+}
+
+fn run_json(args: &[&str]) -> serde_json::Value {
+    let o = stride(args);
+    assert_success(&o);
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// Candidate id → held fitness of one iteration of a summary.
+fn fitness(summary: &serde_json::Value, iteration: usize) -> Vec<(String, f64)> {
+    summary["iterations"][iteration]["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["id"].as_str().unwrap().to_string(),
+                c["fitness"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn transcript_turns(dir: &Path) -> Vec<u64> {
+    let mut turns: Vec<u64> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let r: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(e.unwrap().path()).unwrap()).unwrap();
+            r["turn"]["iteration"].as_u64().unwrap()
+        })
+        .collect();
+    turns.sort();
+    turns
+}
+
+#[test]
+fn a_forked_run_keeps_its_first_iteration_and_asks_the_rest_with_the_new_templates() {
+    let dir = tempfile::tempdir().unwrap();
+    let train = tiny_train_config(dir.path());
+    let (src, rec) = (dir.path().join("run"), dir.path().join("rec"));
+    let common = [
+        "--media-seconds",
+        "0",
+        "--samples",
+        "2",
+        "--iterations",
+        "3",
+        "--candidate-steps",
+        "256",
+        "--runs",
+        "0",
+        "--no-baselines",
+        "--eval-episodes",
+        "2",
+        "--quiet",
+        "--json",
+    ];
+    let mut args = vec![
+        "run",
+        "--train-config",
+        train.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--out",
+        src.to_str().unwrap(),
+    ];
+    args.extend(common);
+    let original = run_json(&args);
+    assert_eq!(transcript_turns(&rec), [0, 0, 1, 1, 2, 2]);
+
+    let (fork, fork_rec) = (dir.path().join("fork"), dir.path().join("fork-rec"));
+    let prompts = repo("bench/prompts/stride-small-revisions");
+    let o = Command::new("python3")
+        .arg(repo("scripts/fork-run.py"))
+        .args([src.to_str().unwrap(), fork.to_str().unwrap(), "--keep", "1"])
+        .args(["--record", fork_rec.to_str().unwrap()])
+        .args(["--transcript", rec.to_str().unwrap()])
+        .args(["--prompts", &prompts])
+        .output()
+        .expect("python3 runs scripts/fork-run.py");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!fork.join("flat/i1").exists() && !fork.join("summary.json").exists());
+    assert_eq!(transcript_turns(&fork_rec), [0, 0]);
+
+    let forked = run_json(&[
+        "run",
+        "--resume",
+        fork.to_str().unwrap(),
+        "--quiet",
+        "--json",
+    ]);
+    assert!(forked["finished"].as_bool().unwrap(), "{forked}");
+    // Iteration 0 is the original's, not trained again: the same fitness to the last bit.
+    assert_eq!(fitness(&forked, 0), fitness(&original, 0));
+    assert_eq!(fitness(&forked, 1).len(), 2);
+    assert_eq!(fitness(&forked, 2).len(), 2);
+    assert_eq!(transcript_turns(&fork_rec), [0, 0, 1, 1, 2, 2]);
+    // The later iterations were asked with the fork's templates, the original's with the built-in.
+    let asked = |run: &Path| std::fs::read_to_string(run.join("flat/i1/s0a0/prompt.json")).unwrap();
+    assert!(asked(&fork).contains("make at most three changes"));
+    assert!(!asked(&src).contains("make at most three changes"));
+    // The copy leaves the source alone.
+    let again: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(src.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(fitness(&again, 1), fitness(&original, 1));
+}
