@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::{assert_success, stride, tiny_train_config};
+use common::{assert_success, search, stride};
 
 fn repo(path: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -55,35 +55,24 @@ fn transcript_turns(dir: &Path) -> Vec<u64> {
 #[test]
 fn a_forked_run_keeps_its_first_iteration_and_asks_the_rest_with_the_new_templates() {
     let dir = tempfile::tempdir().unwrap();
-    let train = tiny_train_config(dir.path());
     let (src, rec) = (dir.path().join("run"), dir.path().join("rec"));
-    let common = [
-        "--media-seconds",
-        "0",
+    let mut args = search::tiny(dir.path(), 256);
+    for a in [
         "--samples",
         "2",
         "--iterations",
         "3",
-        "--candidate-steps",
-        "256",
         "--runs",
         "0",
         "--no-baselines",
-        "--eval-episodes",
-        "2",
-        "--quiet",
-        "--json",
-    ];
-    let mut args = vec![
-        "run",
-        "--train-config",
-        train.to_str().unwrap(),
         "--record",
         rec.to_str().unwrap(),
         "--out",
         src.to_str().unwrap(),
-    ];
-    args.extend(common);
+    ] {
+        args.push(a.to_string());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let original = run_json(&args);
     assert_eq!(transcript_turns(&rec), [0, 0, 1, 1, 2, 2]);
 
