@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
 """Fork a finished or stopped `stride run` after its first N iterations, so that a change to the
 prompts or the reflection can be measured on the very same replies and trainings up to there
-(the README's real-LLM rows `tried` and `stride-v4` were made this way).
+(the README's real-LLM rows `stride-v5` and `stride-v3r` were made with it; `stride-v4` with the
+same steps by hand, keeping the recorded reflection, which this script rebuilds to the same text).
 
 Usage: scripts/fork-run.py SRC_RUN DEST_RUN --keep N [--llm-url URL] [--record DIR] [--transcript DIR]
                            [--prompts DIR]
 
 Copies SRC_RUN to DEST_RUN and removes from the copy everything of iterations N and later: their
 candidate folders, replies, candidate records, reflections, training starts and executor handles,
-and the summary, report and TensorBoard events (a resume writes them again). The reflection
+the final stage (stored as the last iteration), and the summary, report and TensorBoard events
+(a resume writes them again). The reflection
 recorded after iteration N-1 is removed too, so the resumed run builds it with the binary that
 resumes it. --llm-url and --record rewrite the LLM's base URL and the recording folder in the
 copy's run.toml (a resume reads only that file), and --prompts sets its folder of prompt
@@ -38,7 +40,32 @@ if os.path.exists(a.dest):
     sys.exit(f"fork-run: {a.dest} exists; choose a new folder")
 if not os.path.isfile(os.path.join(a.src, "run.toml")):
     sys.exit(f"fork-run: {a.src}/run.toml not found: not a run folder")
+# The settings are edited in memory first, so a run.toml that cannot take them leaves no copy.
+toml = os.path.join(a.src, "run.toml")
+text = open(toml).read()
+if a.llm_url:
+    text, n = re.subn(r'(?m)^base_url = ".*"$', f"base_url = {json.dumps(a.llm_url)}", text)
+    if n != 1:
+        sys.exit(f"fork-run: {toml}: expected one base_url line, found {n}")
+if a.record:
+    text, n = re.subn(r'(?m)^record = ".*"$', f"record = {json.dumps(os.path.abspath(a.record))}", text)
+    if n != 1:
+        sys.exit(f"fork-run: {toml}: expected one record line (the source run recorded nothing?), found {n}")
+if a.prompts:
+    line = f"prompts = {json.dumps(os.path.abspath(a.prompts))}"
+    # Keys of [config] come before its first sub-table; replace the key there or add it.
+    head, sep, rest = text.partition("\n[config]\n")
+    if not sep:
+        sys.exit(f"fork-run: {toml}: no [config] table")
+    body, sub, tail = rest.partition("\n[")
+    body, n = re.subn(r'(?m)^prompts = ".*"$', line, body)
+    if n == 0:
+        body = line + "\n" + body
+    text = head + sep + body + sub + tail
 shutil.copytree(a.src, a.dest, symlinks=True)
+open(os.path.join(a.dest, "run.toml"), "w").write(text)
+if a.record:
+    os.makedirs(a.record, exist_ok=True)
 
 for name in ["summary.json", "report.html"]:
     p = os.path.join(a.dest, name)
@@ -67,29 +94,6 @@ for t in terrains:
         elif d == "final":
             shutil.rmtree(os.path.join(tdir, d))
 
-toml = os.path.join(a.dest, "run.toml")
-s = open(toml).read()
-if a.llm_url:
-    s, n = re.subn(r'(?m)^base_url = ".*"$', f'base_url = "{a.llm_url}"', s)
-    if n != 1:
-        sys.exit(f"fork-run: {toml}: expected one base_url line, found {n}")
-if a.record:
-    s, n = re.subn(r'(?m)^record = ".*"$', f'record = "{os.path.abspath(a.record)}"', s)
-    if n != 1:
-        sys.exit(f"fork-run: {toml}: expected one record line (the source run recorded nothing?), found {n}")
-    os.makedirs(a.record, exist_ok=True)
-if a.prompts:
-    line = f'prompts = "{os.path.abspath(a.prompts)}"'
-    # Keys of [config] come before its first sub-table; replace the key there or add it.
-    head, sep, rest = s.partition("\n[config]\n")
-    if not sep:
-        sys.exit(f"fork-run: {toml}: no [config] table")
-    body, sub, tail = rest.partition("\n[")
-    body, n = re.subn(r'(?m)^prompts = ".*"$', line, body)
-    if n == 0:
-        body = line + "\n" + body
-    s = head + sep + body + sub + tail
-open(toml, "w").write(s)
 
 if a.transcript:
     if not a.record:
