@@ -125,7 +125,8 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
     // with a population of 2; `stride-v3-s*`: fresh greedy runs with the fall penalty sized in
     // seconds of progress pay by the system prompt; `stride-v4-s*` and `stride-v5-s*`: the
     // stride-v3 runs continued from iteration 0 with two reflections measured and not taken
-    // (`bench/prompts/stride-small-revisions`, `bench/prompts/stride-speed-fall`).
+    // (`bench/prompts/stride-small-revisions`, `bench/prompts/stride-speed-fall`); `stride-v3r-s*`:
+    // the same forks with the reflection that ships (a replicate of stride-v3's iterations 1 and 2).
     for (name, extra) in [
         ("stride-s0", &[][..]),
         ("stride-s1", &[]),
@@ -152,6 +153,10 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("stride-v5-s1", &[]),
         ("stride-v5-s2", &[]),
         ("stride-v5-s3", &[]),
+        ("stride-v3r-s0", &[]),
+        ("stride-v3r-s1", &[]),
+        ("stride-v3r-s2", &[]),
+        ("stride-v3r-s3", &[]),
     ] {
         let (out, _dir) = check_against_the_real_run(name, "stride", extra);
         // The context states the replay's own budget, not the recorded one, and the reflection
