@@ -7,9 +7,17 @@ use crate::failure::{Failure, FailureClass};
 /// The reward source in `reply`: the fenced block that defines `compute_reward` (the last one if
 /// several do), else the whole reply if it is bare code defining it.
 ///
-/// Refused as truncated: a reply whose last fence is never closed, a chosen block whose braces
-/// (counted outside comments, strings and character literals) do not balance, and any reply the
-/// backend reported as cut off at the token limit (`truncated`).
+/// Refused as truncated: a reply whose last fence is never closed unless that open block is a
+/// whole `compute_reward` (below), a chosen block whose braces (counted outside comments, strings
+/// and character literals) do not balance, and any reply the backend reported as cut off at the
+/// token limit (`truncated`).
+///
+/// A reply the backend says ended on its own (`truncated` false) whose last block opens a fence
+/// and never closes it is taken when that block defines `compute_reward`, its braces balance and
+/// its last line closes a brace: real models end a whole function without its closing fence (10
+/// of the 393 distinct replies recorded in `bench/real-llm`, all whole functions, among them all
+/// three first replies of three runs), and a repair round costs a whole prompt. Anything else in
+/// an open block is still refused, and an earlier closed block is never taken instead of it.
 pub fn extract_reward(reply: &str, truncated: bool) -> Result<String, Failure> {
     let fail = |m: String| Err(Failure::new(FailureClass::Extract, m));
     if truncated {
@@ -17,11 +25,14 @@ pub fn extract_reward(reply: &str, truncated: bool) -> Result<String, Failure> {
             "the reply was cut off at the token limit before it ended: write a shorter analysis and send the complete function in one code block".into(),
         );
     }
-    let (blocks, open_block) = fenced_blocks(reply);
-    if let Some(start_line) = open_block {
-        return fail(format!(
-            "the code block opened on line {start_line} of the reply is never closed: the reply looks truncated; send the complete function and close the block"
-        ));
+    let (mut blocks, open_block) = fenced_blocks(reply);
+    if let Some((start_line, code)) = open_block {
+        if !ends_as_whole_function(&code) {
+            return fail(format!(
+                "the code block opened on line {start_line} of the reply is never closed: the reply looks truncated; send the complete function and close the block"
+            ));
+        }
+        blocks.push(code);
     }
     let fenced = !blocks.is_empty() || reply.contains("```") || reply.contains("~~~");
     let chosen = blocks
@@ -41,14 +52,7 @@ pub fn extract_reward(reply: &str, truncated: bool) -> Result<String, Failure> {
         };
         return fail(why.into());
     };
-    let (mut open, mut close) = (0usize, 0usize);
-    for (c, _, _) in code_chars(&code) {
-        match c {
-            '{' => open += 1,
-            '}' => close += 1,
-            _ => {}
-        }
-    }
+    let (open, close) = brace_counts(&code);
     if open != close {
         return fail(format!(
             "the code has {open} `{{` but {close} `}}` outside comments and strings: the reply looks truncated; send the complete function"
@@ -57,9 +61,34 @@ pub fn extract_reward(reply: &str, truncated: bool) -> Result<String, Failure> {
     Ok(code)
 }
 
-/// The closed fenced blocks of `text`, and the 1-based line of a last fence left open. A fence
-/// is three or more backticks or tildes; it closes with the same character, at least as long.
-fn fenced_blocks(text: &str) -> (Vec<String>, Option<usize>) {
+/// `{` and `}` of `code` outside comments, strings and character literals.
+fn brace_counts(code: &str) -> (usize, usize) {
+    let (mut open, mut close) = (0usize, 0usize);
+    for (c, _, _) in code_chars(code) {
+        match c {
+            '{' => open += 1,
+            '}' => close += 1,
+            _ => {}
+        }
+    }
+    (open, close)
+}
+
+/// Whether a block left open at the end of a reply is a whole reward function rather than one cut
+/// off: it defines `compute_reward`, its braces balance and its last line ends with `}`.
+fn ends_as_whole_function(code: &str) -> bool {
+    let (open, close) = brace_counts(code);
+    let last = code.lines().rev().find(|l| !l.trim().is_empty());
+    code.contains("fn compute_reward")
+        && open > 0
+        && open == close
+        && last.is_some_and(|l| l.trim_end().ends_with('}'))
+}
+
+/// The closed fenced blocks of `text`, and a last fence left open: its 1-based line and the text
+/// after it. A fence is three or more backticks or tildes; it closes with the same character, at
+/// least as long.
+fn fenced_blocks(text: &str) -> (Vec<String>, Option<(usize, String)>) {
     let mut out = Vec::new();
     // (fence character, fence length, first line, text so far)
     let mut cur: Option<(char, usize, usize, String)> = None;
@@ -83,7 +112,7 @@ fn fenced_blocks(text: &str) -> (Vec<String>, Option<usize>) {
             (None, None) => {}
         }
     }
-    (out, cur.map(|c| c.2))
+    (out, cur.map(|c| (c.2, c.3)))
 }
 
 /// The characters of Rust `source` that are code — outside `//` and (nested) `/* */` comments,

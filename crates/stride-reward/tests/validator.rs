@@ -224,6 +224,31 @@ fn tilde_fences_and_longer_fences_are_code_blocks() {
 }
 
 #[test]
+fn a_whole_function_missing_only_its_closing_fence_is_taken() {
+    // As real models end a reply: the function complete, the closing fence forgotten.
+    let code =
+        format!("fn fin(x: f64) -> f64 {{ if x.is_finite() {{ x }} else {{ 0.0 }} }}\n{ENTRY}");
+    let reply = format!("Analysis: reward speed.\n```rust\n{code}");
+    assert_eq!(extract_reward(&reply, false).unwrap(), code);
+    // Even after a quoted earlier reward, the open block is the one taken.
+    let old = ENTRY.replace("0.0", "1.0");
+    let reply = format!("Before:\n```rust\n{old}```\nNow:\n```rust\n{code}");
+    assert_eq!(extract_reward(&reply, false).unwrap(), code);
+    // But not when the backend says the reply hit the token limit.
+    let e = extract_reward(&reply, true).unwrap_err();
+    assert!(e.message.contains("token limit"), "{}", e.message);
+    // Nor when the open block holds only helpers, or its last line is not a closing brace.
+    for open in [
+        "```rust\nfn fin(x: f64) -> f64 { x }\n".to_string(),
+        format!("```rust\n{ENTRY}let x = 1;\n"),
+        format!("```rust\n{ENTRY}// and a helper:\n"),
+    ] {
+        let e = extract_reward(&open, false).unwrap_err();
+        assert!(e.message.contains("never closed"), "{open}: {}", e.message);
+    }
+}
+
+#[test]
 fn a_truncated_reply_never_falls_back_to_an_earlier_block() {
     // The model quotes the previous reward, then its new one is cut off mid-fence.
     let old = ENTRY.replace("0.0", "1.0");
