@@ -53,18 +53,42 @@ impl<B: ChatBackend> ChatBackend for Recorder<B> {
 
     fn complete(&self, request: &ChatRequest) -> Result<ChatReply, LlmError> {
         let reply = self.inner.complete(request)?;
+        self.write(request, 0, &reply)?;
+        Ok(reply)
+    }
+
+    // Without this the inner backend saw every sample as sample 0: the offline proposer, whose
+    // answer depends on the sample, gave all K samples of a recorded run the same reward.
+    fn complete_sample(&self, request: &ChatRequest, index: usize) -> Result<ChatReply, LlmError> {
+        let reply = self.inner.complete_sample(request, index)?;
+        self.write(request, index, &reply)?;
+        Ok(reply)
+    }
+}
+
+impl<B> Recorder<B> {
+    /// Records `reply` in slot `index` of `request`, where an exact replay of sample `index`
+    /// looks for it; a slot already taken (the same request asked again) moves it to the first
+    /// free one, so no reply is overwritten.
+    fn write(
+        &self,
+        request: &ChatRequest,
+        index: usize,
+        reply: &ChatReply,
+    ) -> Result<(), LlmError> {
         let _guard = self.lock.lock().unwrap_or_else(|e| e.into_inner());
-        // The first free sample slot for this request.
-        let mut k = 0;
-        while path(&self.dir, request, k).exists() {
-            k += 1;
+        let mut k = index;
+        if path(&self.dir, request, k).exists() {
+            k = 0;
+            while path(&self.dir, request, k).exists() {
+                k += 1;
+            }
         }
         let record =
             serde_json::json!({ "request": request, "turn": request.turn, "reply": reply });
         let p = path(&self.dir, request, k);
         std::fs::write(&p, serde_json::to_vec_pretty(&record).expect("serialise"))
-            .map_err(|e| LlmError::Config(format!("{}: {e}", p.display())))?;
-        Ok(reply)
+            .map_err(|e| LlmError::Config(format!("{}: {e}", p.display())))
     }
 }
 

@@ -3,8 +3,8 @@
 use std::time::Duration;
 
 use stride_llm::{
-    ChatBackend, ChatReply, ChatRequest, LlmError, ManualBackend, Message, Recorder, ReplayBackend,
-    ReplayMatch, Role, Turn, Usage, sample,
+    ChatBackend, ChatReply, ChatRequest, LlmError, ManualBackend, Message, OfflineProposer,
+    Recorder, ReplayBackend, ReplayMatch, Role, Turn, Usage, sample,
 };
 
 struct Counter(std::sync::atomic::AtomicUsize);
@@ -24,6 +24,28 @@ impl ChatBackend for Counter {
             },
             cost_usd: 0.001,
             backend: "counter".into(),
+            attempts: 1,
+        })
+    }
+}
+
+/// Answers with the sample asked for, as the offline proposer does.
+struct PerSample;
+
+impl ChatBackend for PerSample {
+    fn label(&self) -> String {
+        "per-sample".into()
+    }
+    fn complete(&self, request: &ChatRequest) -> Result<ChatReply, LlmError> {
+        self.complete_sample(request, 0)
+    }
+    fn complete_sample(&self, _: &ChatRequest, index: usize) -> Result<ChatReply, LlmError> {
+        Ok(ChatReply {
+            text: format!("sample {index}"),
+            truncated: false,
+            usage: Usage::default(),
+            cost_usd: 0.0,
+            backend: "per-sample".into(),
             attempts: 1,
         })
     }
@@ -63,6 +85,52 @@ fn recorded_replies_replay_in_order_per_request() {
         "{e}"
     );
     assert!(ReplayBackend::new(&dir.path().join("none")).is_err());
+}
+
+#[test]
+fn recording_keeps_each_sample_of_a_backend_whose_answer_depends_on_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = Recorder::new(PerSample, dir.path()).unwrap();
+    let texts: Vec<String> = sample(&rec, &request("a"), 3, 3)
+        .into_iter()
+        .map(|r| r.unwrap().text)
+        .collect();
+    assert_eq!(texts, ["sample 0", "sample 1", "sample 2"]);
+    // A request asked for one sample only, as a repair of sample 2 is.
+    rec.complete_sample(&request("repair"), 2).unwrap();
+    // An exact replay serves each sample its own reply, in any order of asking.
+    let replay = ReplayBackend::new(dir.path()).unwrap();
+    for k in [2, 1, 0] {
+        let r = replay.complete_sample(&request("a"), k).unwrap();
+        assert_eq!(r.text, format!("sample {k}"));
+    }
+    let r = replay.complete_sample(&request("repair"), 2).unwrap();
+    assert_eq!(r.text, "sample 2");
+    // The same request and sample asked again is kept beside the first reply, not over it.
+    rec.complete_sample(&request("repair"), 2).unwrap();
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 5);
+
+    // The offline proposer recorded gives K different rewards, each the one it gives unrecorded.
+    let dir = tempfile::tempdir().unwrap();
+    let task = request("Run forward as fast as you can without falling.");
+    let rec = Recorder::new(OfflineProposer::new(7), dir.path()).unwrap();
+    let recorded: Vec<String> = sample(&rec, &task, 3, 3)
+        .into_iter()
+        .map(|r| r.unwrap().text)
+        .collect();
+    let direct: Vec<String> = (0..3)
+        .map(|k| {
+            OfflineProposer::new(7)
+                .complete_sample(&task, k)
+                .unwrap()
+                .text
+        })
+        .collect();
+    assert_eq!(recorded, direct);
+    assert!(
+        recorded[0] != recorded[1] && recorded[1] != recorded[2] && recorded[0] != recorded[2],
+        "{recorded:#?}"
+    );
 }
 
 fn at(text: &str, iteration: i64, sample: u32, attempt: u32) -> ChatRequest {
