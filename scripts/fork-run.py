@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Fork a finished or stopped `stride run` after its first N iterations, so that a change to the
 prompts or the reflection can be measured on the very same replies and trainings up to there
-(the README's real-LLM rows `stride-v5` and `stride-v3r` were made with it; `stride-v4` with the
-same steps by hand, keeping the recorded reflection, which this script rebuilds to the same text).
+(the README's real-LLM rows `stride-v5`, `stride-v3r`, `stride-t64r`, `stride-t64v4` and
+`stride-t64v4r` were made with it; `stride-v4` with the same steps by hand, keeping the recorded reflection, which this script
+rebuilds to the same text).
 
 Usage: scripts/fork-run.py SRC_RUN DEST_RUN --keep N [--llm-url URL] [--record DIR] [--transcript DIR]
                            [--prompts DIR]
