@@ -1,0 +1,196 @@
+//! `scripts/rescore-table.py`, the tool behind the README's re-scored reading of the real-LLM runs:
+//! a recorded search replayed turn by turn on another seed trains the very same rewards again on
+//! another training seed, and the table averages each sample's figures over the scorings and
+//! counts the steps where that mean rises.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use common::{assert_success, search, stride};
+
+fn repo(path: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(path)
+        .display()
+        .to_string()
+}
+
+fn run_json(args: &[String]) -> serde_json::Value {
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = stride(&args);
+    assert_success(&o);
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// (iteration, sample, candidate id, held fitness) of every trained candidate of a summary.
+fn trained(summary: &serde_json::Value) -> Vec<(u64, u64, String, f64)> {
+    let mut out = Vec::new();
+    for it in summary["iterations"].as_array().unwrap() {
+        for c in it["candidates"].as_array().unwrap() {
+            if c["status"] == "trained" {
+                out.push((
+                    it["iteration"].as_u64().unwrap(),
+                    c["sample"].as_u64().unwrap(),
+                    c["id"].as_str().unwrap().to_string(),
+                    c["fitness"].as_f64().unwrap(),
+                ));
+            }
+        }
+    }
+    out
+}
+
+fn table(root: &Path, runs: &[&str]) -> String {
+    let o = Command::new("python3")
+        .arg(repo("scripts/rescore-table.py"))
+        .arg(root)
+        .args(runs)
+        .output()
+        .expect("python3 runs scripts/rescore-table.py");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+/// The table's row of `run` at `iteration`, split into its cells.
+fn row(table: &str, run: &str, iteration: u64) -> Vec<String> {
+    table
+        .lines()
+        .map(|l| {
+            l.trim_matches('|')
+                .split('|')
+                .map(|c| c.trim().to_string())
+                .collect::<Vec<_>>()
+        })
+        .find(|c| c[0] == run && c[1] == iteration.to_string())
+        .unwrap_or_else(|| panic!("no row {run} {iteration} in\n{table}"))
+}
+
+#[test]
+fn a_rescore_trains_the_same_rewards_on_another_seed_and_the_table_averages_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("bench");
+    let (run, rec) = (root.join("run-s0"), dir.path().join("rec"));
+    let base = |out: &Path| {
+        let mut a = search::tiny(dir.path(), 512);
+        for x in [
+            "--samples",
+            "2",
+            "--iterations",
+            "3",
+            "--runs",
+            "0",
+            "--no-baselines",
+            "--out",
+            out.to_str().unwrap(),
+        ] {
+            a.push(x.to_string());
+        }
+        a
+    };
+    let mut args = base(&run);
+    args.extend(["--record".to_string(), rec.display().to_string()]);
+    let search = run_json(&args);
+    let rescored = run.join("rescore/seed7");
+    let mut args = base(&rescored);
+    args.extend([
+        "--seed".to_string(),
+        "7".to_string(),
+        "--llm".to_string(),
+        format!("replay-turns:{}", rec.display()),
+    ]);
+    let again = run_json(&args);
+
+    let (a, b) = (trained(&search), trained(&again));
+    assert_eq!(a.len(), 6, "{search}");
+    assert_eq!(
+        a.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>(),
+        b.iter().map(|c| (c.0, c.1)).collect::<Vec<_>>()
+    );
+    // The same reward, trained again on another seed: the same source, another figure.
+    for (x, y) in a.iter().zip(&b) {
+        let src =
+            |r: &Path, id: &str| std::fs::read_to_string(r.join(id).join("reward.rs")).unwrap();
+        assert_eq!(src(&run, &x.2), src(&rescored, &y.2), "{}", x.2);
+    }
+    assert!(a.iter().zip(&b).any(|(x, y)| x.3 != y.3), "{a:?} {b:?}");
+
+    let out = table(&root, &["run-s0"]);
+    let mut prev: Option<f64> = None;
+    let mut rises = 0;
+    for it in 0..3 {
+        let at = |v: &[(u64, u64, String, f64)]| {
+            v.iter()
+                .filter(|c| c.0 == it)
+                .map(|c| c.3)
+                .collect::<Vec<_>>()
+        };
+        let (fa, fb) = (at(&a), at(&b));
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let joint = mean(
+            &fa.iter()
+                .zip(&fb)
+                .map(|(x, y)| (x + y) / 2.0)
+                .collect::<Vec<_>>(),
+        );
+        let cells = row(&out, "run-s0", it);
+        assert_eq!(cells[2], "2", "{out}");
+        assert_eq!(cells[3], format!("{:.3}", mean(&fa)), "{out}");
+        assert_eq!(cells[4], format!("{:.3}", mean(&fb)), "{out}");
+        assert_eq!(cells[5], format!("{joint:.3}"), "{out}");
+        let want = match prev {
+            None => "–",
+            Some(p) if joint > p => {
+                rises += 1;
+                "rises"
+            }
+            Some(_) => "falls",
+        };
+        assert_eq!(cells[6], want, "{out}");
+        prev = Some(joint);
+    }
+    assert!(out.contains(&format!("rises: {rises} of 2")), "{out}");
+}
+
+#[test]
+fn a_sample_that_trained_in_one_scoring_only_is_left_out_and_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let cand = |sample: u64, attempt: u64, fitness: Option<f64>| {
+        serde_json::json!({
+            "id": format!("flat/i0/s{sample}a{attempt}"),
+            "sample": sample,
+            "attempt": attempt,
+            "status": if fitness.is_some() { "trained" } else { "failed" },
+            "fitness": fitness,
+        })
+    };
+    let summary = |cands: Vec<serde_json::Value>| serde_json::json!({ "iterations": [{ "iteration": 0, "candidates": cands }] });
+    let run = dir.path().join("r-s0");
+    std::fs::create_dir_all(run.join("rescore/seed1")).unwrap();
+    // Sample 0 trained at its repair in the search and at its first attempt in the re-score.
+    let write = |p: &Path, s: serde_json::Value| std::fs::write(p, s.to_string()).unwrap();
+    write(
+        &run.join("summary.json"),
+        summary(vec![
+            cand(0, 0, None),
+            cand(0, 1, Some(1.0)),
+            cand(1, 0, Some(0.5)),
+            cand(2, 0, Some(2.0)),
+        ]),
+    );
+    write(
+        &run.join("rescore/seed1/summary.json"),
+        summary(vec![
+            cand(0, 0, Some(0.6)),
+            cand(1, 0, Some(0.7)),
+            cand(2, 0, None),
+        ]),
+    );
+    let out = table(dir.path(), &["r-s0"]);
+    let cells = row(&out, "r-s0", 0);
+    // Samples 0 and 1: (1.0 + 0.6) / 2 and (0.5 + 0.7) / 2.
+    assert_eq!(cells[3..6], ["0.750", "0.650", "0.700"], "{out}");
+    assert!(cells[6].contains("sample 2 left out"), "{out}");
+}
