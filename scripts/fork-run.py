@@ -6,7 +6,7 @@ prompts or the reflection can be measured on the very same replies and trainings
 rebuilds to the same text).
 
 Usage: scripts/fork-run.py SRC_RUN DEST_RUN --keep N [--llm-url URL] [--record DIR] [--transcript DIR]
-                           [--prompts DIR]
+                           [--prompts DIR] [--llm-dir DIR]
 
 Copies SRC_RUN to DEST_RUN and removes from the copy everything of iterations N and later: their
 candidate folders, replies, candidate records, reflections, training starts and executor handles,
@@ -15,7 +15,9 @@ the final stage (stored as the last iteration), and the summary, report and Tens
 recorded after iteration N-1 is removed too, so the resumed run builds it with the binary that
 resumes it. --llm-url and --record rewrite the LLM's base URL and the recording folder in the
 copy's run.toml (a resume reads only that file), and --prompts sets its folder of prompt
-templates (`stride run --prompts`), the change being measured; --transcript copies the recordings of the kept
+templates (`stride run --prompts`), the change being measured; --llm-dir rewrites the folder a
+replay answers from (a re-score of a forked run replays the fork's transcript on another seed,
+from the re-score of its source; `scripts/rescore-table.py`); --transcript copies the recordings of the kept
 iterations from DIR into the new recording folder, so the fork's transcript is whole.
 Then: `stride run --resume DEST_RUN`.
 """
@@ -35,6 +37,7 @@ ap.add_argument("--llm-url", help="new [config.llm] base_url")
 ap.add_argument("--record", help="new [config.llm] record folder")
 ap.add_argument("--transcript", help="recordings of SRC to copy for the kept iterations")
 ap.add_argument("--prompts", help="new [config] prompts folder (template overrides)")
+ap.add_argument("--llm-dir", help="new [config.llm] dir (the transcript a replay answers from)")
 a = ap.parse_args()
 
 if os.path.exists(a.dest):
@@ -52,6 +55,10 @@ if a.record:
     text, n = re.subn(r'(?m)^record = ".*"$', f"record = {json.dumps(os.path.abspath(a.record))}", text)
     if n != 1:
         sys.exit(f"fork-run: {toml}: expected one record line (the source run recorded nothing?), found {n}")
+if a.llm_dir:
+    text, n = re.subn(r'(?m)^dir = ".*"$', f"dir = {json.dumps(os.path.abspath(a.llm_dir))}", text)
+    if n != 1:
+        sys.exit(f"fork-run: {toml}: expected one dir line (the source run is not a replay?), found {n}")
 if a.prompts:
     line = f"prompts = {json.dumps(os.path.abspath(a.prompts))}"
     # Keys of [config] come before its first sub-table; replace the key there or add it.

@@ -93,13 +93,21 @@ fn a_rescore_trains_the_same_rewards_on_another_seed_and_the_table_averages_them
     let mut args = base(&run);
     args.extend(["--record".to_string(), rec.display().to_string()]);
     let search = run_json(&args);
+    // The re-score replays a copy, gone by the time its fork resumes: the fork must answer from
+    // the folder `--llm-dir` names.
+    let copy = dir.path().join("rec-copy");
+    std::fs::create_dir_all(&copy).unwrap();
+    for e in std::fs::read_dir(&rec).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, copy.join(p.file_name().unwrap())).unwrap();
+    }
     let rescored = run.join("rescore/seed7");
     let mut args = base(&rescored);
     args.extend([
         "--seed".to_string(),
         "7".to_string(),
         "--llm".to_string(),
-        format!("replay-turns:{}", rec.display()),
+        format!("replay-turns:{}", copy.display()),
     ]);
     let again = run_json(&args);
 
@@ -152,6 +160,33 @@ fn a_rescore_trains_the_same_rewards_on_another_seed_and_the_table_averages_them
         prev = Some(joint);
     }
     assert!(out.contains(&format!("rises: {rises} of 2")), "{out}");
+
+    // A forked run is re-scored from its source's re-score: cut after iteration 0, the replay
+    // pointed at the fork's transcript (here the same replies), resumed. It trains what the whole
+    // re-score trained, to the last digit.
+    std::fs::remove_dir_all(&copy).unwrap();
+    let fork = dir.path().join("fork");
+    let o = Command::new("python3")
+        .arg(repo("scripts/fork-run.py"))
+        .args([
+            rescored.to_str().unwrap(),
+            fork.to_str().unwrap(),
+            "--keep",
+            "1",
+        ])
+        .args(["--llm-dir", rec.to_str().unwrap()])
+        .output()
+        .expect("python3 runs scripts/fork-run.py");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let forked = run_json(&[
+        "run".into(),
+        "--resume".into(),
+        fork.display().to_string(),
+        "--quiet".into(),
+        "--json".into(),
+    ]);
+    let fitness = |v: &[(u64, u64, String, f64)]| v.iter().map(|c| c.3).collect::<Vec<_>>();
+    assert_eq!(fitness(&trained(&forked)), fitness(&b));
 }
 
 #[test]
