@@ -8,15 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::{assert_success, search, stride};
-
-fn repo(path: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(path)
-        .display()
-        .to_string()
-}
+use common::{assert_success, repo_path, search, stride};
 
 fn run_json(args: &[&str]) -> serde_json::Value {
     let o = stride(args);
@@ -56,30 +48,16 @@ fn transcript_turns(dir: &Path) -> Vec<u64> {
 fn a_forked_run_keeps_its_first_iteration_and_asks_the_rest_with_the_new_templates() {
     let dir = tempfile::tempdir().unwrap();
     let (src, rec) = (dir.path().join("run"), dir.path().join("rec"));
-    let mut args = search::tiny(dir.path(), 256);
-    for a in [
-        "--samples",
-        "2",
-        "--iterations",
-        "3",
-        "--runs",
-        "0",
-        "--no-baselines",
-        "--record",
-        rec.to_str().unwrap(),
-        "--out",
-        src.to_str().unwrap(),
-    ] {
-        args.push(a.to_string());
-    }
+    let mut args = search::tiny_three_iterations(dir.path(), 256, &src);
+    args.extend(["--record".to_string(), rec.display().to_string()]);
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let original = run_json(&args);
     assert_eq!(transcript_turns(&rec), [0, 0, 1, 1, 2, 2]);
 
     let (fork, fork_rec) = (dir.path().join("fork"), dir.path().join("fork-rec"));
-    let prompts = repo("bench/prompts/stride-small-revisions");
+    let prompts = repo_path("bench/prompts/stride-small-revisions");
     let o = Command::new("python3")
-        .arg(repo("scripts/fork-run.py"))
+        .arg(repo_path("scripts/fork-run.py"))
         .args([src.to_str().unwrap(), fork.to_str().unwrap(), "--keep", "1"])
         .args(["--record", fork_rec.to_str().unwrap()])
         .args(["--transcript", rec.to_str().unwrap()])

@@ -8,15 +8,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use common::{assert_success, search, stride};
-
-fn repo(path: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(path)
-        .display()
-        .to_string()
-}
+use common::{assert_success, repo_path, search, stride};
 
 fn run_json(args: &[String]) -> serde_json::Value {
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -45,7 +37,7 @@ fn trained(summary: &serde_json::Value) -> Vec<(u64, u64, String, f64)> {
 
 fn table(root: &Path, runs: &[&str]) -> String {
     let o = Command::new("python3")
-        .arg(repo("scripts/rescore-table.py"))
+        .arg(repo_path("scripts/rescore-table.py"))
         .arg(root)
         .args(runs)
         .output()
@@ -73,23 +65,7 @@ fn a_rescore_trains_the_same_rewards_on_another_seed_and_the_table_averages_them
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("bench");
     let (run, rec) = (root.join("run-s0"), dir.path().join("rec"));
-    let base = |out: &Path| {
-        let mut a = search::tiny(dir.path(), 512);
-        for x in [
-            "--samples",
-            "2",
-            "--iterations",
-            "3",
-            "--runs",
-            "0",
-            "--no-baselines",
-            "--out",
-            out.to_str().unwrap(),
-        ] {
-            a.push(x.to_string());
-        }
-        a
-    };
+    let base = |out: &Path| search::tiny_three_iterations(dir.path(), 512, out);
     let mut args = base(&run);
     args.extend(["--record".to_string(), rec.display().to_string()]);
     let search = run_json(&args);
@@ -167,7 +143,7 @@ fn a_rescore_trains_the_same_rewards_on_another_seed_and_the_table_averages_them
     std::fs::remove_dir_all(&copy).unwrap();
     let fork = dir.path().join("fork");
     let o = Command::new("python3")
-        .arg(repo("scripts/fork-run.py"))
+        .arg(repo_path("scripts/fork-run.py"))
         .args([
             rescored.to_str().unwrap(),
             fork.to_str().unwrap(),

@@ -14,6 +14,15 @@ pub fn stride(args: &[&str]) -> Output {
         .expect("run stride")
 }
 
+/// `path` (relative to the repository root) as an absolute path.
+pub fn repo_path(path: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(path)
+        .display()
+        .to_string()
+}
+
 /// Asserts that a command succeeded, showing its stderr if not.
 pub fn assert_success(out: &Output) {
     assert!(

@@ -149,6 +149,26 @@ pub fn tiny(dir: &Path, steps: u64) -> Vec<String> {
     .collect()
 }
 
+/// [`tiny`] as a recorded real-LLM run is shaped: 2 samples, 3 iterations, no baselines, no
+/// final stage, into `out`.
+pub fn tiny_three_iterations(dir: &Path, steps: u64, out: &Path) -> Vec<String> {
+    let mut args = tiny(dir, steps);
+    for a in [
+        "--samples",
+        "2",
+        "--iterations",
+        "3",
+        "--runs",
+        "0",
+        "--no-baselines",
+        "--out",
+        out.to_str().unwrap(),
+    ] {
+        args.push(a.to_string());
+    }
+    args
+}
+
 pub fn http_args(base: &str) -> Vec<String> {
     [
         "--llm",
