@@ -5,8 +5,8 @@ prompts or the reflection can be measured on the very same replies and trainings
 `stride-t64v4r` were made with it; `stride-v4` with the same steps by hand, keeping the recorded reflection, which this script
 rebuilds to the same text).
 
-Usage: scripts/fork-run.py SRC_RUN DEST_RUN --keep N [--llm-url URL] [--record DIR] [--transcript DIR]
-                           [--prompts DIR] [--llm-dir DIR]
+Usage: scripts/fork-run.py SRC_RUN DEST_RUN --keep N [--llm-url URL | --llm-openai URL] [--record DIR]
+                           [--transcript DIR] [--prompts DIR] [--llm-dir DIR]
 
 Copies SRC_RUN to DEST_RUN and removes from the copy everything of iterations N and later: their
 candidate folders, replies, candidate records, reflections, training starts and executor handles,
@@ -14,7 +14,10 @@ the final stage (stored as the last iteration), and the summary, report and Tens
 (a resume writes them again). The reflection
 recorded after iteration N-1 is removed too, so the resumed run builds it with the binary that
 resumes it. --llm-url and --record rewrite the LLM's base URL and the recording folder in the
-copy's run.toml (a resume reads only that file), and --prompts sets its folder of prompt
+copy's run.toml (a resume reads only that file); --llm-openai turns the copy of a run that was
+not answered by a server (a replay of a recorded transcript, the offline proposer) into one answered
+by the OpenAI-compatible server at URL (model `file`, no key, 2700 s a request, as the README's
+real-LLM runs), so iteration 0 rebuilt by a replay can be forked to a live answering model; and --prompts sets its folder of prompt
 templates (`stride run --prompts`), the change being measured; --llm-dir rewrites the folder a
 replay answers from (a re-score of a forked run replays the fork's transcript on another seed,
 from the re-score of its source; `scripts/rescore-table.py`); --transcript copies the recordings of the kept
@@ -34,6 +37,7 @@ ap.add_argument("src")
 ap.add_argument("dest")
 ap.add_argument("--keep", type=int, required=True, help="iterations to keep (0 keeps none)")
 ap.add_argument("--llm-url", help="new [config.llm] base_url")
+ap.add_argument("--llm-openai", help="answer the copy from the OpenAI-compatible server at this URL")
 ap.add_argument("--record", help="new [config.llm] record folder")
 ap.add_argument("--transcript", help="recordings of SRC to copy for the kept iterations")
 ap.add_argument("--prompts", help="new [config] prompts folder (template overrides)")
@@ -47,6 +51,21 @@ if not os.path.isfile(os.path.join(a.src, "run.toml")):
 # The settings are edited in memory first, so a run.toml that cannot take them leaves no copy.
 toml = os.path.join(a.src, "run.toml")
 text = open(toml).read()
+if a.llm_url and a.llm_openai:
+    sys.exit("fork-run: --llm-url and --llm-openai both set the server; give one")
+if a.llm_openai:
+    head, sep, rest = text.partition("\n[config.llm]\n")
+    if not sep:
+        sys.exit(f"fork-run: {toml}: no [config.llm] table")
+    body, sub, tail = rest.partition("\n[")
+    # The backend's own keys go; the sampling settings and the price stay.
+    kept = [l for l in body.splitlines() if l.split(" = ")[0] not in
+            ("backend", "base_url", "model", "api_key_env", "dir", "replay_match", "timeout_s")]
+    served = ['backend = "openai"', f"base_url = {json.dumps(a.llm_openai)}", 'model = "file"',
+              'api_key_env = ""', "timeout_s = 2700.0"]
+    if a.record and not any(l.startswith("record = ") for l in kept):
+        kept.append('record = ""')  # filled in by --record below
+    text = head + sep + "\n".join(served + kept) + "\n" + sub + tail
 if a.llm_url:
     text, n = re.subn(r'(?m)^base_url = ".*"$', f"base_url = {json.dumps(a.llm_url)}", text)
     if n != 1:

@@ -90,3 +90,46 @@ fn a_forked_run_keeps_its_first_iteration_and_asks_the_rest_with_the_new_templat
         serde_json::from_slice(&std::fs::read(src.join("summary.json")).unwrap()).unwrap();
     assert_eq!(fitness(&again, 1), fitness(&original, 1));
 }
+
+#[test]
+fn a_fork_of_a_run_no_server_answered_is_answered_by_the_server_it_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let (src, rec) = (dir.path().join("run"), dir.path().join("rec"));
+    let mut args = search::tiny_three_iterations(dir.path(), 256, &src);
+    args.extend(["--record".to_string(), rec.display().to_string()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let original = run_json(&args);
+    assert_eq!(original["backend"], "offline-proposer", "{original}");
+
+    let (url, log) = search::server(vec![]);
+    let (fork, fork_rec) = (dir.path().join("fork"), dir.path().join("fork-rec"));
+    let o = Command::new("python3")
+        .arg(repo_path("scripts/fork-run.py"))
+        .args([src.to_str().unwrap(), fork.to_str().unwrap(), "--keep", "1"])
+        .args(["--llm-openai", &url])
+        .args(["--record", fork_rec.to_str().unwrap()])
+        .args(["--transcript", rec.to_str().unwrap()])
+        .output()
+        .expect("python3 runs scripts/fork-run.py");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let forked = run_json(&[
+        "run",
+        "--resume",
+        fork.to_str().unwrap(),
+        "--quiet",
+        "--json",
+    ]);
+    assert!(forked["finished"].as_bool().unwrap(), "{forked}");
+    assert_eq!(forked["backend"], "openai:file", "{forked}");
+    assert_eq!(fitness(&forked, 0), fitness(&original, 0));
+    // Iterations 1 and 2 were asked of the server, one reflection request per sample, and trained
+    // what it answered; the offline proposer wrote none of them.
+    let requests = log.lock().unwrap().requests.len();
+    assert_eq!(requests, 4, "{forked}");
+    for id in ["flat/i1/s0a0", "flat/i2/s1a0"] {
+        let source = std::fs::read_to_string(fork.join(id).join("reward.rs")).unwrap();
+        assert_eq!(source.trim(), search::GOOD.trim(), "{id}");
+    }
+    assert_eq!(transcript_turns(&fork_rec), [0, 0, 1, 1, 2, 2]);
+}
