@@ -205,3 +205,113 @@ fn a_sample_that_trained_in_one_scoring_only_is_left_out_and_named() {
     assert_eq!(cells[3..6], ["0.750", "0.650", "0.700"], "{out}");
     assert!(cells[6].contains("sample 2 left out"), "{out}");
 }
+
+/// `scripts/revision-table.py`: each revision against its parent on the re-score seed alone (the
+/// seed that chose nothing), with the terms it removed and added.
+#[test]
+fn a_revision_is_read_against_its_parent_on_the_rescore_seed_with_the_terms_it_changed() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("r-s0");
+    std::fs::create_dir_all(run.join("rescore/seed1")).unwrap();
+    std::fs::create_dir_all(run.join("transcript")).unwrap();
+    let write = |p: &Path, s: serde_json::Value| std::fs::write(p, s.to_string()).unwrap();
+    let cand = |it: u64, sample: u64, attempt: u64, fitness: f64| {
+        serde_json::json!({
+            "id": format!("flat/i{it}/s{sample}a{attempt}"),
+            "sample": sample, "attempt": attempt, "status": "trained", "fitness": fitness,
+        })
+    };
+    let iteration = |it: u64, best: &str, cands: Vec<serde_json::Value>| serde_json::json!({ "iteration": it, "best_so_far": { "id": best }, "candidates": cands });
+    // The parent, sample 1, trained at its repair in the search (its luckiest figure, 2.0) and at
+    // its first attempt in the re-score (1.0).
+    write(
+        &run.join("summary.json"),
+        serde_json::json!({ "iterations": [
+            iteration(0, "flat/i0/s1a1", vec![cand(0, 0, 0, 0.5), cand(0, 1, 1, 2.0)]),
+            iteration(1, "flat/i1/s0a0", vec![cand(1, 0, 0, 1.5), cand(1, 1, 0, 0.2)]),
+        ]}),
+    );
+    write(
+        &run.join("rescore/seed1/summary.json"),
+        serde_json::json!({ "iterations": [
+            iteration(0, "flat/i0/s1a0", vec![cand(0, 0, 0, 0.6), cand(0, 1, 0, 1.0)]),
+            iteration(1, "flat/i1/s0a0", vec![cand(1, 0, 0, 1.25), cand(1, 1, 0, 0.5)]),
+        ]}),
+    );
+    let reply = |it: u64, sample: u64, attempt: u64, body: &str| {
+        let text =
+            format!("Analysis.\n\n```rust\npub fn compute_reward() -> f64 {{\n{body}\n}}\n```\n");
+        write(
+            &run.join(format!("transcript/{it}{sample}{attempt}.json")),
+            serde_json::json!({
+                "turn": { "terrain": "flat", "iteration": it, "sample": sample, "attempt": attempt },
+                "request": {},
+                "reply": { "text": text },
+            }),
+        );
+    };
+    reply(0, 0, 0, r#"t.add("speed", 1.0)"#);
+    reply(0, 1, 0, "a first attempt the search refused");
+    reply(
+        0,
+        1,
+        1,
+        r#"r += t.add("progress", v); r += t.add("step_len", l); r += t.add("alive", a);"#,
+    );
+    // Sample 0 changes a weight only; sample 1 drops the step term for an air-time charge.
+    reply(
+        1,
+        0,
+        0,
+        r#"r += t.add("progress", 2.0 * v); r += t.add("step_len", l); r += t.add("alive", a);"#,
+    );
+    reply(
+        1,
+        1,
+        0,
+        r#"r += t.add("progress", v); r += t.add( "air_charge", -c); r += t.add("alive", a);"#,
+    );
+
+    let o = Command::new("python3")
+        .arg(repo_path("scripts/revision-table.py"))
+        .arg(dir.path())
+        .arg("r-s0")
+        .output()
+        .expect("python3 runs scripts/revision-table.py");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8(o.stdout).unwrap();
+    let cells = |id: &str| {
+        out.lines()
+            .map(|l| {
+                l.trim_matches('|')
+                    .split('|')
+                    .map(|c| c.trim().to_string())
+                    .collect::<Vec<_>>()
+            })
+            .find(|c| c.len() > 1 && c[1] == id)
+            .unwrap_or_else(|| panic!("no row {id} in\n{out}"))
+    };
+    // 1.25 − 1.0 and 0.5 − 1.0 on the re-score seed; on the search's seed both would look worse.
+    assert_eq!(
+        cells("flat/i1/s0a0")[2..7],
+        ["flat/i0/s1a1", "+0.250", "+0.250", "–", "–"],
+        "{out}"
+    );
+    assert_eq!(
+        cells("flat/i1/s1a0")[3..7],
+        ["-0.500", "-0.500", "step_len", "air_charge"],
+        "{out}"
+    );
+    assert!(
+        out.contains("all revisions: 2, mean difference -0.125 m/s, 1 better than their parent"),
+        "{out}"
+    );
+    assert!(
+        out.contains("removed a leg term: 1, mean difference -0.500 m/s, 0 better"),
+        "{out}"
+    );
+    assert!(
+        out.contains("kept every leg term: 1, mean difference +0.250 m/s, 1 better"),
+        "{out}"
+    );
+}
