@@ -6,12 +6,13 @@ another `--seed`: every reply the search trained is trained again, unchanged, on
 seed and other held episodes. Its `summary.json` lies in `RUN/rescore/seed<N>/`. For each run this
 prints, per iteration, the candidates' mean held fitness on the search's own seed, on each
 re-score seed, and with each candidate's figure averaged over all of them, and says which steps of
-that last mean rise. A candidate is a sample of an iteration: the attempt that trained (a reply
+that last mean rise, and the spread of one training: the standard deviation of the difference
+between a candidate's figures on two seeds, over √2 (with the first re-score). A candidate is a sample of an iteration: the attempt that trained (a reply
 the search refused and had repaired may train as its first attempt in a re-score made with a
 later extraction; it is the same sample).
 
 Usage: scripts/rescore-table.py DIR RUN [RUN ...]   (RUN: a folder of DIR, e.g. stride-t64-s0)"""
-import json, os, sys
+import json, math, os, sys
 
 
 def per_sample(summary):
@@ -35,6 +36,7 @@ def main(argv):
         sys.exit(__doc__)
     root, runs = argv[0], argv[1:]
     rises_total = steps_total = 0
+    diffs = []  # a candidate's figure on the search's seed minus on the first re-score's
     print("| run | iteration | seeds | search seed | " + "re-scores | " + "mean over seeds | rise |")
     print("|---|---|---|---|---|---|---|")
     for run in runs:
@@ -54,6 +56,7 @@ def main(argv):
                 print(f"| {run} | {it} | – | – | – | – | no candidate trained in every scoring |")
                 continue
             seeds = [search[it]] + [r[it] for r in rescores]
+            diffs += [search[it][s] - rescores[0][it][s] for s in both]
             means = [sum(f[s] for s in both) / len(both) for f in seeds]
             joint = sum(sum(f[s] for f in seeds) / len(seeds) for s in both) / len(both)
             left = [s for s in cands if s not in both]
@@ -66,6 +69,10 @@ def main(argv):
             print(f"| {run} | {it} | {len(seeds)} | {means[0]:.3f} | {rs} | {joint:.3f} | {rise}{note} |")
             prev = joint
     print(f"\nsteps where the mean over seeds rises: {rises_total} of {steps_total}")
+    if len(diffs) > 1:
+        m = sum(diffs) / len(diffs)
+        sd = math.sqrt(sum((d - m) ** 2 for d in diffs) / (len(diffs) - 1))
+        print(f"one training's spread: {sd / math.sqrt(2):.3f} m/s ({len(diffs)} candidates on two seeds)")
 
 
 if __name__ == "__main__":

@@ -136,6 +136,12 @@ fn a_rescore_trains_the_same_rewards_on_another_seed_and_the_table_averages_them
         prev = Some(joint);
     }
     assert!(out.contains(&format!("rises: {rises} of 2")), "{out}");
+    // One training's spread: the sample deviation of the six differences, over √2.
+    let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x.3 - y.3).collect();
+    let m = d.iter().sum::<f64>() / 6.0;
+    let sd = (d.iter().map(|x| (x - m).powi(2)).sum::<f64>() / 5.0).sqrt();
+    let spread = format!("spread: {:.3} m/s (6 candidates", sd / 2f64.sqrt());
+    assert!(out.contains(&spread), "{spread} in\n{out}");
 
     // A forked run is re-scored from its source's re-score: cut after iteration 0, the replay
     // pointed at the fork's transcript (here the same replies), resumed. It trains what the whole
