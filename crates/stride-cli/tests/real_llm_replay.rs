@@ -187,7 +187,9 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
     // minibatches; all the rows above had 128 × 4); `stride-t64r-s*` and `stride-t64v4-s*`: those
     // runs continued from iteration 0 with the reflection that ships and with the small-revision one;
     // `stride-t64v4r-s*`: a replicate of stride-t64v4; `pop-t64-s*`: fresh runs with today's
-    // trainer and a population of 2.
+    // trainer and a population of 2; `stride-t64k-s*`: the stride-t64 runs continued from
+    // iteration 0 (rebuilt by a replay, so its first replies were taken without repairs) with the
+    // reflection that keeps the terms paying for steps (`bench/prompts/stride-keep-stepping`).
     let mut unclosed = 0;
     for (name, extra) in [
         ("stride-s0", &[][..]),
@@ -237,6 +239,10 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("stride-t64v4r-s3", &[]),
         ("pop-t64-s0", &["--population", "2"]),
         ("pop-t64-s1", &["--population", "2"]),
+        ("stride-t64k-s0", &[]),
+        ("stride-t64k-s1", &[]),
+        ("stride-t64k-s2", &[]),
+        ("stride-t64k-s3", &[]),
     ] {
         let (out, _dir, skipped) = check_against_the_real_run(name, "stride", extra);
         unclosed += skipped;
