@@ -5,7 +5,7 @@
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::{assert_success, repo_path, search, stride};
@@ -44,38 +44,64 @@ fn transcript_turns(dir: &Path) -> Vec<u64> {
     turns
 }
 
+/// A tiny three-iteration run recorded into `DIR/rec`: its folder, its recordings, its summary.
+fn recorded_tiny_run(dir: &Path) -> (PathBuf, PathBuf, serde_json::Value) {
+    let (src, rec) = (dir.join("run"), dir.join("rec"));
+    let mut args = search::tiny_three_iterations(dir, 256, &src);
+    args.extend(["--record".to_string(), rec.display().to_string()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let summary = run_json(&args);
+    (src, rec, summary)
+}
+
+/// `scripts/fork-run.py SRC DEST --keep 1 ARGS…`, which must succeed.
+fn fork_after_iteration_0(src: &Path, dest: &Path, args: &[&str]) {
+    let o = Command::new("python3")
+        .arg(repo_path("scripts/fork-run.py"))
+        .args([src.to_str().unwrap(), dest.to_str().unwrap(), "--keep", "1"])
+        .args(args)
+        .output()
+        .expect("python3 runs scripts/fork-run.py");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// `stride run --resume RUN`, finished.
+fn resume(run: &Path) -> serde_json::Value {
+    let summary = run_json(&[
+        "run",
+        "--resume",
+        run.to_str().unwrap(),
+        "--quiet",
+        "--json",
+    ]);
+    assert!(summary["finished"].as_bool().unwrap(), "{summary}");
+    summary
+}
+
 #[test]
 fn a_forked_run_keeps_its_first_iteration_and_asks_the_rest_with_the_new_templates() {
     let dir = tempfile::tempdir().unwrap();
-    let (src, rec) = (dir.path().join("run"), dir.path().join("rec"));
-    let mut args = search::tiny_three_iterations(dir.path(), 256, &src);
-    args.extend(["--record".to_string(), rec.display().to_string()]);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let original = run_json(&args);
+    let (src, rec, original) = recorded_tiny_run(dir.path());
     assert_eq!(transcript_turns(&rec), [0, 0, 1, 1, 2, 2]);
 
     let (fork, fork_rec) = (dir.path().join("fork"), dir.path().join("fork-rec"));
     let prompts = repo_path("bench/prompts/stride-small-revisions");
-    let o = Command::new("python3")
-        .arg(repo_path("scripts/fork-run.py"))
-        .args([src.to_str().unwrap(), fork.to_str().unwrap(), "--keep", "1"])
-        .args(["--record", fork_rec.to_str().unwrap()])
-        .args(["--transcript", rec.to_str().unwrap()])
-        .args(["--prompts", &prompts])
-        .output()
-        .expect("python3 runs scripts/fork-run.py");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    fork_after_iteration_0(
+        &src,
+        &fork,
+        &[
+            "--record",
+            fork_rec.to_str().unwrap(),
+            "--transcript",
+            rec.to_str().unwrap(),
+            "--prompts",
+            &prompts,
+        ],
+    );
     assert!(!fork.join("flat/i1").exists() && !fork.join("summary.json").exists());
     assert_eq!(transcript_turns(&fork_rec), [0, 0]);
 
-    let forked = run_json(&[
-        "run",
-        "--resume",
-        fork.to_str().unwrap(),
-        "--quiet",
-        "--json",
-    ]);
-    assert!(forked["finished"].as_bool().unwrap(), "{forked}");
+    let forked = resume(&fork);
     // Iteration 0 is the original's, not trained again: the same fitness to the last bit.
     assert_eq!(fitness(&forked, 0), fitness(&original, 0));
     assert_eq!(fitness(&forked, 1).len(), 2);
@@ -94,33 +120,25 @@ fn a_forked_run_keeps_its_first_iteration_and_asks_the_rest_with_the_new_templat
 #[test]
 fn a_fork_of_a_run_no_server_answered_is_answered_by_the_server_it_is_given() {
     let dir = tempfile::tempdir().unwrap();
-    let (src, rec) = (dir.path().join("run"), dir.path().join("rec"));
-    let mut args = search::tiny_three_iterations(dir.path(), 256, &src);
-    args.extend(["--record".to_string(), rec.display().to_string()]);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let original = run_json(&args);
+    let (src, rec, original) = recorded_tiny_run(dir.path());
     assert_eq!(original["backend"], "offline-proposer", "{original}");
 
     let (url, log) = search::server(vec![]);
     let (fork, fork_rec) = (dir.path().join("fork"), dir.path().join("fork-rec"));
-    let o = Command::new("python3")
-        .arg(repo_path("scripts/fork-run.py"))
-        .args([src.to_str().unwrap(), fork.to_str().unwrap(), "--keep", "1"])
-        .args(["--llm-openai", &url])
-        .args(["--record", fork_rec.to_str().unwrap()])
-        .args(["--transcript", rec.to_str().unwrap()])
-        .output()
-        .expect("python3 runs scripts/fork-run.py");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    fork_after_iteration_0(
+        &src,
+        &fork,
+        &[
+            "--llm-openai",
+            &url,
+            "--record",
+            fork_rec.to_str().unwrap(),
+            "--transcript",
+            rec.to_str().unwrap(),
+        ],
+    );
 
-    let forked = run_json(&[
-        "run",
-        "--resume",
-        fork.to_str().unwrap(),
-        "--quiet",
-        "--json",
-    ]);
-    assert!(forked["finished"].as_bool().unwrap(), "{forked}");
+    let forked = resume(&fork);
     assert_eq!(forked["backend"], "openai:file", "{forked}");
     assert_eq!(fitness(&forked, 0), fitness(&original, 0));
     // Iterations 1 and 2 were asked of the server, one reflection request per sample, and trained
