@@ -15,13 +15,14 @@ the final stage (stored as the last iteration), and the summary, report and Tens
 recorded after iteration N-1 is removed too, so the resumed run builds it with the binary that
 resumes it. --llm-url and --record rewrite the LLM's base URL and the recording folder in the
 copy's run.toml (a resume reads only that file); --llm-openai turns the copy of a run that was
-not answered by a server (a replay of a recorded transcript, the offline proposer) into one answered
-by the OpenAI-compatible server at URL (model `file`, no key, 2700 s a request, as the README's
-real-LLM runs), so iteration 0 rebuilt by a replay can be forked to a live answering model; and --prompts sets its folder of prompt
-templates (`stride run --prompts`), the change being measured; --llm-dir rewrites the folder a
-replay answers from (a re-score of a forked run replays the fork's transcript on another seed,
-from the re-score of its source; `scripts/rescore-table.py`); --transcript copies the recordings of the kept
-iterations from DIR into the new recording folder, so the fork's transcript is whole.
+not answered by a server (a replay of a recorded transcript, the offline proposer) into one
+answered by the OpenAI-compatible server at URL (model `file`, no key, 2700 s a request, as the
+README's real-LLM runs), so an iteration 0 rebuilt by a replay can be forked to a live answering
+model (the `stride-t64k` rows); and --prompts sets its folder of prompt templates
+(`stride run --prompts`), the change being measured; --llm-dir rewrites the folder a replay
+answers from (a re-score of a forked run replays the fork's transcript on another seed, from the
+re-score of its source; `scripts/rescore-table.py`); --transcript copies the recordings of the
+kept iterations from DIR into the new recording folder, so the fork's transcript is whole.
 Then: `stride run --resume DEST_RUN`.
 """
 import argparse

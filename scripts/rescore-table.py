@@ -7,9 +7,9 @@ seed and other held episodes. Its `summary.json` lies in `RUN/rescore/seed<N>/`.
 prints, per iteration, the candidates' mean held fitness on the search's own seed, on each
 re-score seed, and with each candidate's figure averaged over all of them, and says which steps of
 that last mean rise, and the spread of one training: the standard deviation of the difference
-between a candidate's figures on two seeds, over √2 (with the first re-score). A candidate is a sample of an iteration: the attempt that trained (a reply
-the search refused and had repaired may train as its first attempt in a re-score made with a
-later extraction; it is the same sample).
+between a candidate's figures on two seeds, over √2 (with the first re-score). A candidate is a
+sample of an iteration: the attempt that trained (a reply the search refused and had repaired may
+train as its first attempt in a re-score made with a later extraction; it is the same sample).
 
 Usage: scripts/rescore-table.py DIR RUN [RUN ...]   (RUN: a folder of DIR, e.g. stride-t64-s0)"""
 import json, math, os, sys
