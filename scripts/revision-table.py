@@ -72,16 +72,17 @@ def main(argv):
             sys.exit(f"{rdir}: no re-scores of {run}")
         rescores = [by_sample(load(os.path.join(rdir, n, "summary.json"))) for n in sorted(os.listdir(rdir))]
         said = replies(os.path.join(d, "transcript"))
-        trained = {(it["iteration"], c["sample"]): c
-                   for it in search["iterations"] for c in it["candidates"] if c["status"] == "trained"}
+        # candidate id -> (iteration, sample, attempt), of the candidates that trained
+        turn = {c["id"]: (it["iteration"], c["sample"], c["attempt"])
+                for it in search["iterations"] for c in it["candidates"] if c["status"] == "trained"}
         best = {it["iteration"]: it["best_so_far"]["id"] for it in search["iterations"]}
         for it in search["iterations"]:
             i = it["iteration"]
             if i == 0:
                 continue
-            parent = next(c for c in trained.values() if c["id"] == best[i - 1])
-            pkey = (int(re.search(r"/i(\d+)/", parent["id"]).group(1)), parent["sample"])
-            pterms = terms(code_of(said[pkey + (parent["attempt"],)]))
+            parent = best[i - 1]
+            pkey = turn[parent][:2]
+            pterms = terms(code_of(said[turn[parent]]))
             for c in it["candidates"]:
                 key = (i, c["sample"])
                 if c["status"] != "trained" or not all(key in r and pkey in r for r in rescores):
@@ -92,7 +93,7 @@ def main(argv):
                 legs = any(w in n.lower() for n in removed for w in LEG_WORDS)
                 rows.append((mean(diffs), legs))
                 ds = " / ".join(f"{x:+.3f}" for x in diffs)
-                print(f"| {run} | {c['id']} | {parent['id']} | {ds} | {mean(diffs):+.3f} | "
+                print(f"| {run} | {c['id']} | {parent} | {ds} | {mean(diffs):+.3f} | "
                       f"{', '.join(removed) or '–'} | {', '.join(added) or '–'} |")
     print()
     for name, group in [("all revisions", rows),
