@@ -42,9 +42,11 @@ fn before_training(fate: &str) -> &str {
 fn replay(
     name: &str,
     method: &str,
+    samples: u64,
     extra: &[&str],
 ) -> (serde_json::Value, PathBuf, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
+    let samples = samples.to_string();
     let out = dir.path().join("run");
     let train = tiny_train_config(dir.path());
     let llm = format!(
@@ -58,7 +60,7 @@ fn replay(
         "--method",
         method,
         "--samples",
-        "3",
+        &samples,
         "--iterations",
         "3",
         "--candidate-steps",
@@ -125,10 +127,15 @@ fn check_against_the_real_run(
     let mut real: serde_json::Value =
         serde_json::from_slice(&std::fs::read(fixture(name).join("summary.json")).unwrap())
             .unwrap();
-    let (got, out, dir) = replay(name, method, extra);
+    // The replay asks at the recorded turns, so it runs the recorded K.
+    let samples = real["budget"]["samples"].as_u64().unwrap();
+    let (got, out, dir) = replay(name, method, samples, extra);
     assert!(got["finished"].as_bool().unwrap(), "{got}");
     let (mut want, have) = (fates(&real), fates(&got));
-    assert!(want.len() >= 9, "{name}: the real run has its 9 candidates");
+    assert!(
+        want.len() as u64 >= 3 * samples,
+        "{name}: the real run has its 3 × {samples} candidates"
+    );
     let skipped = repairs_of_unclosed_fences(name);
     for (repair, (tokens_in, tokens_out)) in &skipped {
         // Every such repair sent the refused code again with its fence closed, so the refused
@@ -189,7 +196,8 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
     // `stride-t64v4r-s*`: a replicate of stride-t64v4; `pop-t64-s*`: fresh runs with today's
     // trainer and a population of 2; `stride-t64k-s*`: the stride-t64 runs continued from
     // iteration 0 (rebuilt by a replay, so its first replies were taken without repairs) with the
-    // reflection that keeps the terms paying for steps (`bench/prompts/stride-keep-stepping`).
+    // reflection that keeps the terms paying for steps (`bench/prompts/stride-keep-stepping`);
+    // `stride-k6-s*`: fresh greedy runs with K = 6 (their replay runs K = 6 too).
     let mut unclosed = 0;
     for (name, extra) in [
         ("stride-s0", &[][..]),
@@ -243,6 +251,8 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("stride-t64k-s1", &[]),
         ("stride-t64k-s2", &[]),
         ("stride-t64k-s3", &[]),
+        ("stride-k6-s0", &[]),
+        ("stride-k6-s1", &[]),
     ] {
         let (out, _dir, skipped) = check_against_the_real_run(name, "stride", extra);
         unclosed += skipped;
@@ -279,6 +289,8 @@ fn eureka_real_replies_replay_with_their_repairs_on_any_budget() {
         "eureka-v2-s3",
         "eureka-t64-s0",
         "eureka-t64-s1",
+        "eureka-k6-s0",
+        "eureka-k6-s1",
     ] {
         let (out, _dir, skipped) = check_against_the_real_run(name, "eureka", &[]);
         unclosed += skipped;
