@@ -253,6 +253,8 @@ fn stride_real_replies_replay_with_their_repairs_on_any_budget() {
         ("stride-t64k-s3", &[]),
         ("stride-k6-s0", &[]),
         ("stride-k6-s1", &[]),
+        ("stride-k6-s2", &[]),
+        ("stride-k6-s3", &[]),
     ] {
         let (out, _dir, skipped) = check_against_the_real_run(name, "stride", extra);
         unclosed += skipped;
